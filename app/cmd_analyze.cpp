@@ -2,6 +2,7 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -17,17 +18,19 @@ void AddAnalyzeCommand(CLI::App& app, int& exit_code);  // registered in app/com
 
 namespace {
 
-// "85,100,115,130" -> {85, 100, 115, 130}; "all" -> {} (every cadence class in the data).
-std::vector<double> ParseTrainCadences(const std::string& s) {
-  if (ToLower(Trim(s)) == "all") return {};
+// "85,100,115,130" -> {85, 100, 115, 130}; "all" -> {} (every cadence class in the data); "auto" -> unset
+// (DefaultTrainCadences of the data).
+std::optional<std::vector<double>> ParseTrainCadences(const std::string& s) {
+  if (ToLower(Trim(s)) == "auto") return std::nullopt;
+  if (ToLower(Trim(s)) == "all") return std::vector<double>{};
   std::vector<double> out;
   for (const std::string& f : SplitKeep(s, ",")) {
     const double v = ParseNumber(Trim(f), "--train-cadences");
     if (!(v >= 30 && v <= 200))
-      throw InputError("--train-cadences", "'" + Trim(f) + "' is not a cadence; give steps/min in [30, 200], comma separated, or 'all'");
+      throw InputError("--train-cadences", "'" + Trim(f) + "' is not a cadence; give steps/min in [30, 200], comma separated, 'all' or 'auto'");
     out.push_back(v);
   }
-  if (out.empty()) throw InputError("--train-cadences", "no cadence given; e.g. 85,100,115,130 or all");
+  if (out.empty()) throw InputError("--train-cadences", "no cadence given; e.g. 85,100,115,130, all or auto");
   return out;
 }
 
@@ -46,7 +49,7 @@ void AddAnalyzeCommand(CLI::App& app, int& exit_code) {
   struct Opts {
     DataOptions data;
     ProsthesisParams prosthesis;
-    std::string train = "85,100,115,130";
+    std::string train = "auto";
     std::string contribution = "s2";
     std::string json, save_map;
   };
@@ -69,7 +72,8 @@ void AddAnalyzeCommand(CLI::App& app, int& exit_code) {
       ->capture_default_str();
   cmd->add_option("--train-cadences", o->train,
                   "cadence classes the adaptive map (Eq. 16) is fitted on, in steps/min, comma separated; 'all' for every "
-                  "cadence in the data (a trial's class: its nominal cadence, else its measured cadence rounded to 5 steps/min)")
+                  "cadence in the data; 'auto': the paper's 85,100,115,130 when the data has steady swings at each, else "
+                  "every class at or above 85 (a trial's class: its nominal cadence, else its measured cadence rounded to 5 steps/min)")
       ->capture_default_str();
   cmd->add_option("--contribution", o->contribution,
                   "synergy contribution of Table II: s2 = s_i^2 / sum s^2 (share of variance), s = s_i / sum s; the JSON "

@@ -53,14 +53,6 @@ MeanSd Stats(const std::vector<double>& v) {
   return s;
 }
 
-double TrialCadence(const ProcessedTrial& t) {
-  return std::isfinite(t.trial.nominal_cadence_spm) ? t.trial.nominal_cadence_spm : t.cadence_spm;
-}
-double TrialCadenceClass(const ProcessedTrial& t) {
-  if (std::isfinite(t.trial.nominal_cadence_spm)) return t.trial.nominal_cadence_spm;
-  if (std::isfinite(t.cadence_spm)) return 5.0 * std::round(t.cadence_spm / 5.0);
-  return kNaN;
-}
 
 bool InSet(double c, const std::vector<double>& set) {
   for (double x : set)
@@ -114,6 +106,36 @@ std::string MeanSdStr(const MeanSd& s, const char* f = "%.4f") {
 
 }  // namespace
 
+double TrialCadence(const ProcessedTrial& t) {
+  return std::isfinite(t.trial.nominal_cadence_spm) ? t.trial.nominal_cadence_spm : t.cadence_spm;
+}
+
+double TrialCadenceClass(const ProcessedTrial& t) {
+  if (std::isfinite(t.trial.nominal_cadence_spm)) return t.trial.nominal_cadence_spm;
+  if (std::isfinite(t.cadence_spm)) return 5.0 * std::round(t.cadence_spm / 5.0);
+  return kNaN;
+}
+
+std::vector<double> DefaultTrainCadences(const std::set<double>& steady_classes) {
+  bool paper = true;
+  for (double c : kPaperTrainCadencesSpm) paper = paper && steady_classes.count(c) > 0;
+  if (paper) return kPaperTrainCadencesSpm;
+  std::vector<double> fast;
+  for (double c : steady_classes)
+    if (c >= kMinTrainCadenceSpm) fast.push_back(c);
+  if (!fast.empty()) return fast;
+  return {steady_classes.begin(), steady_classes.end()};
+}
+
+std::vector<double> DefaultTrainCadences(const TrialLibrary& lib) {
+  std::set<double> classes;
+  for (const ProcessedTrial& t : lib.trials) {
+    const double c = TrialCadenceClass(t);
+    if (t.trial.condition == Condition::kSteady && !t.swings.empty() && std::isfinite(c)) classes.insert(c);
+  }
+  return DefaultTrainCadences(classes);
+}
+
 void AnalysisOptions::Validate() const {
   try {
     prosthesis.Validate();
@@ -121,7 +143,7 @@ void AnalysisOptions::Validate() const {
     throw InputError("prosthesis_" + e.field(), Bare(e));
   }
   inertial.Validate();
-  for (double c : train_cadences_spm)
+  for (double c : train_cadences_spm.value_or(std::vector<double>{}))
     if (!(std::isfinite(c) && c >= 30 && c <= 200))
       throw InputError("train_cadences_spm", Fmt(c) + " steps/min is out of range; allowed [30, 200] steps/min");
   if (synergy_rank < 1 || synergy_rank > 6)
@@ -132,6 +154,7 @@ AnalysisResult CalcAnalysis(const TrialLibrary& lib, const AnalysisOptions& opt,
   opt.Validate();
   AnalysisResult r;
   r.options = opt;
+  if (r.options.data_source.empty()) r.options.data_source = lib.source.empty() ? "unnamed trials" : lib.source;
   r.num_trials = static_cast<int>(lib.trials.size());
 
   // 1. Inertial motion of every swing.
@@ -302,18 +325,23 @@ AnalysisResult CalcAnalysis(const TrialLibrary& lib, const AnalysisOptions& opt,
   }
 
   // 5. Table IV: the adaptive map, Eq. (16), fitted on the training cadences.
+  const std::vector<double> train_req = opt.train_cadences_spm ? *opt.train_cadences_spm : DefaultTrainCadences(classes);
+  if (!opt.train_cadences_spm && !steady.empty() && train_req != kPaperTrainCadencesSpm)
+    r.notes.push_back("training cadences: the data has no steady swing at one or more of the paper's classes (85, 100, "
+                      "115, 130 steps/min), so Eq. (16) is fitted on every class of the data at or above " +
+                      Fmt(kMinTrainCadenceSpm, "%.0f") + " steps/min instead; --train-cadences chooses them");
   std::vector<const SwingSamples*> train, all_steady;
   std::set<std::string> train_ids;
   for (const SwingAnalysis* s : steady) {
     all_steady.push_back(&s->samples);
-    if (opt.train_cadences_spm.empty() || InSet(s->cadence_class_spm, opt.train_cadences_spm)) {
+    if (train_req.empty() || InSet(s->cadence_class_spm, train_req)) {
       train.push_back(&s->samples);
       train_ids.insert(s->motion.trial_id);
     }
   }
   for (double c : classes)
-    if (opt.train_cadences_spm.empty() || InSet(c, opt.train_cadences_spm)) r.train_cadences_spm.push_back(c);
-  for (double c : opt.train_cadences_spm)
+    if (train_req.empty() || InSet(c, train_req)) r.train_cadences_spm.push_back(c);
+  for (double c : train_req)
     if (!classes.count(c) && !steady.empty())
       r.notes.push_back("training cadence " + Fmt(c) + " steps/min: no steady swing at this cadence class in the data");
   r.training_trial_ids.assign(train_ids.begin(), train_ids.end());
@@ -404,7 +432,7 @@ nlohmann::json AnalysisJson(const AnalysisResult& r) {
                   {"ode_rel_tol", o.inertial.rel_tol},
                   {"t_q_grid_points", o.inertial.grid_points},
                   {"t_q_search", o.inertial.search_whole_swing ? "whole_swing" : "t1_t2"},
-                  {"train_cadences_spm", o.train_cadences_spm},
+                  {"train_cadences_spm", o.train_cadences_spm ? nlohmann::json(*o.train_cadences_spm) : nlohmann::json("auto")},
                   {"contribution_formula", ToString(o.contribution)},
                   {"synergy_rank", o.synergy_rank},
                   {"data_source", o.data_source}};
@@ -688,7 +716,7 @@ FittedMaps MakeFittedMaps(const AnalysisResult& r) {
   FittedMaps m;
   m.prosthesis = r.options.prosthesis;
   m.train_cadences_spm = r.train_cadences_spm;
-  m.data_source = r.options.data_source;
+  m.data_source = r.options.data_source;  // CalcAnalysis filled it from the library when unset
   m.trial_ids = r.training_trial_ids;
   m.trial_ids.insert(m.trial_ids.end(), r.initiation_trial_ids.begin(), r.initiation_trial_ids.end());
   m.num_training_swings = r.num_training_swings;

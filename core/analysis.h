@@ -23,6 +23,7 @@
 
 #include <array>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -33,13 +34,33 @@
 
 namespace kneesim {
 
+// The paper's training classes of Eq. (16) (Sec. III-D: 85, 100, 115 and 130 steps/min).
+inline const std::vector<double> kPaperTrainCadencesSpm = {85, 100, 115, 130};
+// The paper leaves out walking slower than this from the fit of Eq. (16): it raised the errors (Sec. III-D).
+constexpr double kMinTrainCadenceSpm = 85;
+
+// Cadence of a trial: its nominal (metronome) cadence when known, else the one measured from its events.
+double TrialCadence(const ProcessedTrial& t);
+// Cadence class the analysis groups a trial in: nominal when known, else measured rounded to 5 steps/min.
+double TrialCadenceClass(const ProcessedTrial& t);
+
+// The training classes of Eq. (16) for data whose steady swings fall in these classes: the paper's four
+// when the data has swings at each of them (its own protocol); otherwise every class at or above
+// kMinTrainCadenceSpm, or every class when none is that fast. Fitting a linear cadence dependence on
+// the two or three of the paper's classes that a lab's recording happens to contain extrapolates badly
+// (on ../shared/gait: 7.8 rad RMS at 155 steps/min from 100 and 115 alone, 0.04 rad from all classes).
+std::vector<double> DefaultTrainCadences(const std::set<double>& steady_classes);
+// The same for a library (its steady trials with a cadence class).
+std::vector<double> DefaultTrainCadences(const TrialLibrary& lib);
+
 struct AnalysisOptions {
   ProsthesisParams prosthesis;                                   // Table I defaults
   InertialOptions inertial;                                      // ODE tolerances, T_Q search
-  std::vector<double> train_cadences_spm = {85, 100, 115, 130};  // cadence classes of Eq. (16)'s fit; empty: all
+  // Cadence classes of Eq. (16)'s fit: unset, DefaultTrainCadences of the data; an empty list: every class.
+  std::optional<std::vector<double>> train_cadences_spm;
   ContributionFormula contribution = ContributionFormula::kSquaredSingularValues;  // of Table II
   int synergy_rank = 4;                                          // r of Eqs. (11), (12); allowed 1..6
-  std::string data_source = "builtin";                           // provenance written to fitted maps
+  std::string data_source;  // provenance written to fitted maps; empty: the library's source
   void Validate() const;                                         // throws InputError naming the field
 };
 

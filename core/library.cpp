@@ -21,6 +21,7 @@ std::vector<std::string> TrialLibrary::Ids() const {
 TrialLibrary LoadTrials(const std::vector<std::string>& paths, const PipelineOptions& opt, const ProgressFn& progress) {
   TrialLibrary lib;
   if (paths.empty()) {
+    lib.source = "builtin (seed " + std::to_string(kBuiltinSeed) + ")";
     const auto subjects = BuiltinSubjects();
     const auto specs = BuiltinTrialSpecs();
     int done = 0;
@@ -37,6 +38,7 @@ TrialLibrary LoadTrials(const std::vector<std::string>& paths, const PipelineOpt
   }
   const auto files = ExpandDataPaths(paths);
   if (files.empty()) throw InputError("data", "no loadable files (.c3d, .trc, .mot, .sto, .csv) in the given paths");
+  for (const auto& p : paths) lib.source += (lib.source.empty() ? "" : ", ") + p;
   int done = 0;
   for (const auto& f : files) {
     try {

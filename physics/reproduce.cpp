@@ -12,6 +12,7 @@
 #include <sstream>
 #include <thread>
 
+#include "core/analysis.h"
 #include "core/error.h"
 #include "physics/run_io.h"
 #include "physics/simulate.h"
@@ -26,10 +27,6 @@ double Seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::d
 
 // A table cell: "-" for unknown values (FormatCell), %.4f by default.
 std::string Fmt(double v, const char* f = "%.4f") { return FormatCell(v, f); }
-
-double TrialCadence(const ProcessedTrial& t) {
-  return std::isfinite(t.trial.nominal_cadence_spm) ? t.trial.nominal_cadence_spm : t.cadence_spm;
-}
 
 void MeanSd(const std::vector<double>& v, double& mean, double& sd) {
   mean = sd = kNaN;

@@ -10,10 +10,6 @@
 namespace kneesim {
 namespace {
 
-double TrialCadence(const ProcessedTrial& t) {
-  return std::isfinite(t.trial.nominal_cadence_spm) ? t.trial.nominal_cadence_spm : t.cadence_spm;
-}
-
 std::string Join(const std::set<std::string>& s, size_t max_chars = 400) {
   std::string out;
   for (const auto& x : s) out += (out.empty() ? "" : ", ") + x;

@@ -26,16 +26,6 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 using request::Join;
 
-// Cadence class of a trial as the analysis groups it: nominal when known, else measured to 5 spm.
-double CadenceClass(const ProcessedTrial& t) {
-  if (std::isfinite(t.trial.nominal_cadence_spm)) return t.trial.nominal_cadence_spm;
-  return std::isfinite(t.cadence_spm) ? 5.0 * std::round(t.cadence_spm / 5.0) : kNaN;
-}
-
-double TrialCadence(const ProcessedTrial& t) {
-  return std::isfinite(t.trial.nominal_cadence_spm) ? t.trial.nominal_cadence_spm : t.cadence_spm;
-}
-
 std::string Exact(double v) {
   char buf[40];
   std::snprintf(buf, sizeof buf, "%.17g", v);
@@ -112,6 +102,7 @@ Service::Service(ServiceOptions opt)
   if (opt_.default_engine != "simbody" && opt_.default_engine != "closed_form")
     throw InputError("engine", "'" + opt_.default_engine + "' is not an engine (simbody, closed_form)");
   training_ = lib;
+  default_train_cadences_ = DefaultTrainCadences(*lib);
   load_errors_ = lib->errors;
   for (const auto& t : lib->trials)
     trials_.push_back({std::make_shared<const ProcessedTrial>(t), builtin || opt_.data.empty() ? "builtin" : "data"});
@@ -152,7 +143,7 @@ SimRequest Service::Defaults() const {
   r.kp_Nm_rad = g.kp_Nm_rad;
   r.kd_Nms_rad = g.kd_Nms_rad;
   r.kf_Nms_rad = g.kf_Nms_rad;
-  r.train_cadences_spm = AnalysisOptions{}.train_cadences_spm;
+  r.train_cadences_spm = default_train_cadences_;
   return r;
 }
 
@@ -334,7 +325,7 @@ std::shared_ptr<const Fit> Service::GetFit(const ProsthesisParams& p, const std:
     TrialLibrary sub;
     const std::set<double> classes(train.begin(), train.end());
     for (const auto& t : training_->trials) {
-      const bool steady_in = t.trial.condition == Condition::kSteady && (classes.empty() || classes.count(CadenceClass(t)));
+      const bool steady_in = t.trial.condition == Condition::kSteady && (classes.empty() || classes.count(TrialCadenceClass(t)));
       if (steady_in || t.trial.condition == Condition::kInitiation) sub.trials.push_back(t);
     }
     AnalysisOptions ao;

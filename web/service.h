@@ -128,6 +128,7 @@ class Service {
   std::vector<TrialEntry> trials_;
   std::vector<TrialLoadError> load_errors_;
   std::shared_ptr<const TrialLibrary> training_;  // the library the maps are fitted on (not uploads)
+  std::vector<double> default_train_cadences_;     // DefaultTrainCadences of training_
   mutable std::string trials_json_;               // cache of TrialsJsonText, empty when stale
   mutable std::mutex trials_json_mu_;
   std::atomic<size_t> uploads_{0};

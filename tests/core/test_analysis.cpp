@@ -126,7 +126,7 @@ TEST(AnalysisReal, RunsEndToEndOnTheRecordings) {
   const TrialLibrary lib = LoadTrials(testing::GaitTrials(".trc"), {});
   ASSERT_FALSE(lib.trials.empty());
   AnalysisOptions opt;
-  opt.train_cadences_spm.clear();  // all: a lab's own recordings
+  opt.train_cadences_spm = std::vector<double>{};  // all: a lab's own recordings
   opt.data_source = "real";
   const AnalysisResult r = CalcAnalysis(lib, opt);
   std::cout << AnalysisTables(r);
@@ -163,7 +163,7 @@ TEST(AnalysisDegenerate, OneCadenceMakesNoAdaptiveMap) {
     if (t.trial.condition == Condition::kSteady && t.trial.nominal_cadence_spm == 100) lib.trials.push_back(t);
   ASSERT_GE(lib.trials.size(), 10u);
   AnalysisOptions opt;
-  opt.train_cadences_spm.clear();
+  opt.train_cadences_spm = std::vector<double>{};
   const AnalysisResult r = CalcAnalysis(lib, opt);
   EXPECT_FALSE(r.adaptive_map.has_value());
   EXPECT_FALSE(r.cadence_estimator.has_value());
