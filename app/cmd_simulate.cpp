@@ -83,6 +83,9 @@ void AddSimulateCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--prosthesis-length-m", p.length_m, "l3, knee axis to sole, m (default: the intact side's, else 0.501 scaled with stature)");
   cmd->add_option("--foot-length-m", p.foot_length_m, "prosthetic foot, heel to toe, m (default: de Leva for the stature)");
   cmd->add_option("--foot-dorsiflexion-rad", p.foot_dorsiflexion_rad, "foot alignment, toe-up turn of the sole, rad (default 0: sole perpendicular to the shank)");
+  cmd->add_option("--foot-toe-spring-m", p.foot_toe_spring_m,
+                  "height of the toe end above the flat sole (the forefoot rises from the ball at 72.5 % of the length), m "
+                  "(default 5.8 % of the foot length: 15 mm on a 0.258 m foot; 0: a flat block)");
   KneeGains& g = q.settings.gains;
   cmd->add_option("--kp", g.kp_Nm_per_rad, "K_p of Eq. (21), N m/rad")->capture_default_str();
   cmd->add_option("--kd", g.kd_Nms_per_rad, "K_d of Eq. (21), N m s/rad")->capture_default_str();

@@ -90,7 +90,7 @@ void Finish(const SwingInputs& in, const KneeTarget& target, const SimulationSet
     se.damping_torque_Nm.push_back(damp);
     se.locked.push_back(locked ? 1.0 : 0.0);
     se.heel_clearance_m.push_back(c.heel.y());
-    se.toe_clearance_m.push_back(c.toe.y());
+    se.toe_clearance_m.push_back(std::min(c.ball.y(), c.toe.y()));  // the forefoot's lowest point
     se.foot_clearance_m.push_back(d.distance_m);
     se.contact_x_m.push_back(c.contact.x());
     se.contact_y_m.push_back(c.contact.y());
@@ -118,7 +118,8 @@ void Finish(const SwingInputs& in, const KneeTarget& target, const SimulationSet
   for (size_t i = 0; i < n; ++i) {
     su.min_heel_clearance_m = std::isnan(su.min_heel_clearance_m) ? se.heel_y_m[i] : std::min(su.min_heel_clearance_m, se.heel_y_m[i]);
     if (in_mid(se.t_s[i])) {
-      su.min_toe_clearance_m = std::isnan(su.min_toe_clearance_m) ? se.toe_y_m[i] : std::min(su.min_toe_clearance_m, se.toe_y_m[i]);
+      su.min_toe_clearance_m =
+          std::isnan(su.min_toe_clearance_m) ? se.toe_clearance_m[i] : std::min(su.min_toe_clearance_m, se.toe_clearance_m[i]);
       su.min_foot_clearance_m =
           std::isnan(su.min_foot_clearance_m) ? se.foot_clearance_m[i] : std::min(su.min_foot_clearance_m, se.foot_clearance_m[i]);
     }

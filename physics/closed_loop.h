@@ -35,7 +35,7 @@ struct FloorContact {
 
 struct SwingSummary {
   double min_heel_clearance_m = kNaN;   // lowest heel (heel end of the sole) over the swing: the paper's measure
-  double min_toe_clearance_m = kNaN;    // lowest toe (toe end of the sole) in mid-swing (t1 -> t2): the trip-risk measure
+  double min_toe_clearance_m = kNaN;    // lowest forefoot point (ball or toe end) in mid-swing (t1 -> t2): the trip-risk measure
   double min_foot_clearance_m = kNaN;   // lowest Bullet distance foot-floor in mid-swing (whole foot)
   FloorContact floor_contact;           // first contact before heel contact, if any
   double knee_angle_at_heel_contact_rad = kNaN;  // q3 at the heel-contact time (2 pi straight)

@@ -32,18 +32,15 @@ btTransform Planar(const Eigen::Vector2d& p, double angle) {
 }  // namespace
 
 struct FootFloor::Impl {
-  double l3, hx, hy, cx, cy, turn;  // block half sizes, centre and angle in link 3's frame
-  btBoxShape foot, floor;
-  Impl(double l3_m, const FootGeometry& f)
-      : l3(l3_m),
-        hx(0.5 * f.height_m),
-        hy(0.5 * f.length_m),
-        cx(FootToLink3(l3_m, f, l3_m - 0.5 * f.height_m, 0.5 * f.length_m - f.heel_behind_axis_m).x()),
-        cy(FootToLink3(l3_m, f, l3_m - 0.5 * f.height_m, 0.5 * f.length_m - f.heel_behind_axis_m).y()),
-        turn(f.dorsiflexion_rad),
-        foot(btVector3(0.5 * f.height_m, 0.5 * f.length_m, 0.5 * f.width_m)),
-        floor(btVector3(kFloorHalf_m, kFloorHalf_m, kFloorHalf_m)) {
-    foot.setMargin(kMargin_m);
+  double l3;
+  FootGeometry foot;
+  btConvexHullShape hull;
+  btBoxShape floor;
+  Impl(double l3_m, const FootGeometry& f) : l3(l3_m), foot(f), floor(btVector3(kFloorHalf_m, kFloorHalf_m, kFloorHalf_m)) {
+    for (const Eigen::Vector2d& p : FootOutline(l3_m, f))
+      for (double z : {-0.5 * f.width_m, 0.5 * f.width_m}) hull.addPoint(btVector3(p.x(), p.y(), z), false);
+    hull.recalcLocalAabb();
+    hull.setMargin(kMargin_m);
     floor.setMargin(kMargin_m);
   }
 };
@@ -53,36 +50,36 @@ FootFloor::~FootFloor() = default;
 
 FootFloorDistance FootFloor::Query(const Eigen::Vector2d& knee, double phi3) const {
   Impl& m = *impl_;
-  const Eigen::Vector2d centre = Link3Point(knee, phi3, m.cx, m.cy);
+  // The hull is in link 3's frame: its transform is the knee and link 3's angle.
   btVoronoiSimplexSolver simplex;
   btGjkEpaPenetrationDepthSolver epa;
-  btGjkPairDetector gjk(&m.floor, &m.foot, &simplex, &epa);
+  btGjkPairDetector gjk(&m.floor, &m.hull, &simplex, &epa);
   btDiscreteCollisionDetectorInterface::ClosestPointInput input;
-  input.m_transformA = Planar(Eigen::Vector2d(centre.x(), -kFloorHalf_m), 0.0);  // floor top face at y = 0
-  input.m_transformB = Planar(centre, phi3 + m.turn);
+  input.m_transformA = Planar(Eigen::Vector2d(knee.x(), -kFloorHalf_m), 0.0);  // floor top face at y = 0
+  input.m_transformB = Planar(knee, phi3);
   btPointCollector out;
   gjk.getClosestPoints(input, out, nullptr);
   FootFloorDistance d;
-  if (!out.m_hasResult) {  // should not happen for two boxes; fall back to the corners
-    d.distance_m = BoxPlaneDistance(m.hx, m.hy, centre, phi3 + m.turn);
-    d.foot_point = centre;
+  if (!out.m_hasResult) {  // should not happen for two convex shapes; fall back to the vertices
+    d.distance_m = FootPlaneDistance(m.l3, m.foot, knee, phi3);
+    d.foot_point = knee;
   } else {
     d.distance_m = out.m_distance;
     d.foot_point = Eigen::Vector2d(out.m_pointInWorld.x(), out.m_pointInWorld.y());
   }
-  // Position along the sole: the point's forward coordinate in the block's frame.
-  const Eigen::Vector2d rel = d.foot_point - centre;
-  const double a = phi3 + m.turn;
-  const double y_local = -std::sin(a) * rel.x() + std::cos(a) * rel.y();
-  d.along_sole = std::clamp((y_local + m.hy) / (2 * m.hy), 0.0, 1.0);
+  // Position along the sole: back to link 3's frame, undo the dorsiflexion turn, forward coordinate.
+  const Eigen::Vector2d rel = d.foot_point - knee;
+  const double c = std::cos(phi3), s = std::sin(phi3);
+  const double lx = c * rel.x() + s * rel.y(), ly = -s * rel.x() + c * rel.y();
+  const double cd = std::cos(m.foot.dorsiflexion_rad), sd = std::sin(m.foot.dorsiflexion_rad);
+  const double fy = -sd * (lx - m.l3) + cd * ly;
+  d.along_sole = std::clamp((fy + m.foot.heel_behind_axis_m) / m.foot.length_m, 0.0, 1.0);
   return d;
 }
 
-double BoxPlaneDistance(double hx, double hy, const Eigen::Vector2d& c, double angle) {
-  const double ca = std::cos(angle), sa = std::sin(angle);
+double FootPlaneDistance(double l3, const FootGeometry& foot, const Eigen::Vector2d& knee, double phi3) {
   double lowest = 1e300;
-  for (int i = -1; i <= 1; i += 2)
-    for (int j = -1; j <= 1; j += 2) lowest = std::min(lowest, c.y() + sa * (i * hx) + ca * (j * hy));
+  for (const Eigen::Vector2d& p : FootOutline(l3, foot)) lowest = std::min(lowest, Link3Point(knee, phi3, p.x(), p.y()).y());
   return lowest;
 }
 

@@ -1,6 +1,6 @@
-// Foot-floor geometry with Bullet (double-precision build): the prosthetic foot as a convex block
-// and the floor as the top face (y = 0) of a large box; GJK gives the minimum distance, EPA the
-// penetration depth when they overlap.
+// Foot-floor geometry with Bullet (double-precision build): the prosthetic foot as a convex hull
+// (its side outline, FootOutline, extruded over its width) and the floor as the top face (y = 0) of
+// a large box; GJK gives the minimum distance, EPA the penetration depth when they overlap.
 #pragma once
 
 #include <memory>
@@ -21,9 +21,8 @@ struct FootFloorDistance {
 // The foot of one prosthesis against the floor. Cheap to build; not shared between threads.
 class FootFloor {
  public:
-  // The block spans, in link 3's frame, x in [l3 - foot.height_m, l3] (shank axis, knee at 0) and
-  // y in [-foot.heel_behind_axis_m, foot.length_m - foot.heel_behind_axis_m] (forward), z in
-  // [-width/2, width/2].
+  // The hull is FootOutline(l3_m, foot) in link 3's frame (x along the shank axis from the knee, y
+  // forward), z in [-width/2, width/2].
   FootFloor(double l3_m, const FootGeometry& foot);
   ~FootFloor();
   FootFloor(const FootFloor&) = delete;
@@ -37,8 +36,8 @@ class FootFloor {
   std::unique_ptr<Impl> impl_;
 };
 
-// Minimum distance of a box to the plane y = 0, by its corners (the closed form the tests hold
-// Bullet to): box half sizes (hx, hy) in its own frame, centre c, rotated by angle_rad about z.
-double BoxPlaneDistance(double hx_m, double hy_m, const Eigen::Vector2d& centre, double angle_rad);
+// Height of the foot's lowest point above the plane y = 0 (negative: below it), by the vertices of
+// its outline (the closed form the tests hold Bullet to).
+double FootPlaneDistance(double l3_m, const FootGeometry& foot, const Eigen::Vector2d& knee, double phi3_rad);
 
 }  // namespace kneesim

@@ -74,6 +74,22 @@ void FootGeometry::Validate() const {
     throw InputError("heel_behind_axis_m", FormatNumber(heel_behind_axis_m) + " m is out of range; allowed [0, foot_length_m = " +
                                                FormatNumber(length_m) + "] m");
   CheckRange("foot_dorsiflexion_rad", dorsiflexion_rad, -0.5, 0.5, "rad");
+  CheckRange("foot_ball_fraction", ball_fraction, 0.5, 0.95, "");
+  CheckRange("foot_toe_spring_m", toe_spring_m, 0.0, 0.5 * height_m, "m (half the foot height)");
+}
+
+std::array<Eigen::Vector2d, kFootVertices> FootOutline(double l3, const FootGeometry& f) {
+  const double heel_y = -f.heel_behind_axis_m, toe_y = f.length_m - f.heel_behind_axis_m;
+  const double ball_y = heel_y + f.ball_fraction * f.length_m;
+  const double toe_top = f.toe_spring_m + 0.35 * f.height_m;  // the toe box, about a third of the ankle height
+  std::array<Eigen::Vector2d, kFootVertices> v;
+  v[kFootHeel] = FootToLink3(l3, f, l3, heel_y);
+  v[kFootBall] = FootToLink3(l3, f, l3, ball_y);
+  v[kFootToe] = FootToLink3(l3, f, l3 - f.toe_spring_m, toe_y);
+  v[kFootToeTop] = FootToLink3(l3, f, l3 - toe_top, toe_y);
+  v[kFootAnkleTop] = FootToLink3(l3, f, l3 - f.height_m, 0.0);
+  v[kFootHeelTop] = FootToLink3(l3, f, l3 - f.height_m, heel_y);
+  return v;
 }
 
 Eigen::Vector2d FootToLink3(double l3, const FootGeometry& f, double x, double y) {
@@ -114,6 +130,9 @@ ResolvedProsthesis ResolveProsthesis(const ProsthesisSettings& s, const SubjectB
   r.foot.width_m = std::isnan(s.foot_width_m) ? b.foot_width_m : s.foot_width_m;
   r.foot.heel_behind_axis_m = std::isnan(s.heel_behind_axis_m) ? 0.23 * r.foot.length_m : s.heel_behind_axis_m;
   r.foot.dorsiflexion_rad = std::isnan(s.foot_dorsiflexion_rad) ? 0.0 : s.foot_dorsiflexion_rad;
+  // The ball of the foot at 72.5 % of its length from the heel (the joint line of shoe lasts); a toe
+  // spring of 5.8 % of the length (15 mm on a 0.258 m foot, within the 10-20 mm of walking shoes).
+  r.foot.toe_spring_m = std::isnan(s.foot_toe_spring_m) ? 0.058 * r.foot.length_m : s.foot_toe_spring_m;
   return r;
 }
 
@@ -141,13 +160,12 @@ ChainPoints CalcChainPoints(const StanceChain& ch, const ProsthesisParams& link3
   p.knee = p.hip + ch.l2_m * Dir(q1 + q2);
   p.phi3_rad = q1 + q2 + q3;
   const double l3 = link3.length_m;
-  auto at = [&](double x, double y) {
-    const Eigen::Vector2d q = FootToLink3(l3, foot, x, y);
-    return Link3Point(p.knee, p.phi3_rad, q.x(), q.y());
-  };
-  p.ankle = at(l3 - foot.height_m, 0.0);
-  p.heel = at(l3, -foot.heel_behind_axis_m);
-  p.toe = at(l3, foot.length_m - foot.heel_behind_axis_m);
+  auto at = [&](const Eigen::Vector2d& q) { return Link3Point(p.knee, p.phi3_rad, q.x(), q.y()); };
+  const auto outline = FootOutline(l3, foot);
+  p.ankle = at(outline[kFootAnkleTop]);
+  p.heel = at(outline[kFootHeel]);
+  p.ball = at(outline[kFootBall]);
+  p.toe = at(outline[kFootToe]);
   p.trunk_top = p.hip + Eigen::Vector2d(0.0, trunk_length_m);
   return p;
 }

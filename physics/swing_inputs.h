@@ -21,6 +21,7 @@
 //    axis; a rigid foot block under it (no ankle), heel end behind the axis, toe end in front.
 #pragma once
 
+#include <array>
 #include <optional>
 #include <string>
 #include <vector>
@@ -51,21 +52,32 @@ inline constexpr double kTableIComFromKnee_m = 0.425;  // lg3
 inline constexpr double kTableIInertia_kgm2 = 0.0238;  // I3 about the centre of mass
 inline constexpr double kTableIMass_kg = 1.0;          // m3
 
-// The prosthetic foot: a rigid block fixed to link 3, in link 3's frame (x from the knee along the
-// shank axis towards the sole, y forward).
+// The prosthetic foot: rigid, fixed to link 3, in link 3's frame (x from the knee along the shank
+// axis towards the sole, y forward). Its side outline is a convex polygon: a flat sole from the heel
+// end to the ball (the metatarsal heads), then the forefoot rising to the toe end by the toe spring,
+// as the sole of a shoe or of a prosthetic foot does. A flat sole out to the toe end (toe_spring_m 0)
+// is the old rigid block.
 struct FootGeometry {
   double length_m = 0.258;            // heel end to toe end along the sole; allowed [0.05, 0.5]
-  double height_m = 0.068;            // sole to the top of the block (the ankle); allowed [0.01, 0.25]
+  double height_m = 0.068;            // sole to the top of the foot at the shank axis (the ankle); allowed [0.01, 0.25]
   double width_m = 0.096;             // medio-lateral; allowed [0.02, 0.3]
   double heel_behind_axis_m = 0.059;  // heel end behind the shank axis; allowed [0, length_m]
   double dorsiflexion_rad = 0.0;      // alignment: sole turned toe-up about its point under the shank axis
                                       // (0: sole perpendicular to the axis, as in standing); allowed [-0.5, 0.5]
+  double ball_fraction = 0.725;       // the ball from the heel end, as a fraction of length_m; allowed [0.5, 0.95]
+  double toe_spring_m = 0.015;        // toe end above the plane of the flat sole; allowed [0, height_m / 2]
   void Validate() const;              // throws InputError naming the field
 };
 
 // A point of the foot given in the foot's own frame (x along the shank axis, y forward, origin at
 // the knee, before the dorsiflexion turn) in link 3's frame.
 Eigen::Vector2d FootToLink3(double l3_m, const FootGeometry& foot, double x_m, double y_m);
+
+// The foot's side outline in link 3's frame, convex, in order: heel (sole), ball (sole), toe end
+// (raised by the toe spring), toe top, ankle top (over the shank axis), heel top. Bullet's hull, the
+// clearances and the drawings all use it.
+enum FootVertex { kFootHeel = 0, kFootBall, kFootToe, kFootToeTop, kFootAnkleTop, kFootHeelTop, kFootVertices };
+std::array<Eigen::Vector2d, kFootVertices> FootOutline(double l3_m, const FootGeometry& foot);
 
 // The prosthesis as the user sets it: a NaN field takes the subject's default (ResolveProsthesis).
 struct ProsthesisSettings {
@@ -78,6 +90,7 @@ struct ProsthesisSettings {
   double foot_width_m = kNaN;
   double heel_behind_axis_m = kNaN;
   double foot_dorsiflexion_rad = kNaN;
+  double foot_toe_spring_m = kNaN;   // default: 5.8 % of the foot length (15 mm for a 0.258 m foot)
 };
 
 struct ResolvedProsthesis {
@@ -120,7 +133,7 @@ struct StanceChain {
 
 // Points of the model at one instant, for drawing and clearances (m).
 struct ChainPoints {
-  Eigen::Vector2d contact, centre, hip, knee, ankle, heel, toe, trunk_top;
+  Eigen::Vector2d contact, centre, hip, knee, ankle, heel, ball, toe, trunk_top;  // heel, ball, toe: on the sole
   double phi3_rad = kNaN;  // absolute angle of link 3 (shank axis, knee -> sole)
 };
 // Forward kinematics of the model (model q1, q2; knee q3).
