@@ -33,8 +33,9 @@ std::string RunsTable(const SimulateResult& r) {
     const SwingSummary& s = run.summary;
     std::string fc = "no";
     if (s.floor_contact.occurred)
-      fc = s.floor_contact.point + " at " + F(s.floor_contact.t_s, "%.3f") + " s (" + s.floor_contact.phase + ", " +
-           F(s.floor_contact.before_heel_contact_s, "%.3f") + " s before heel contact)";
+      fc = (s.floor_contact.kind == "scuff" ? "scuff: " : "early heel contact: ") + s.floor_contact.point + " at " +
+           F(s.floor_contact.t_s, "%.3f") + " s (" + s.floor_contact.phase + ", " + F(s.floor_contact.before_heel_contact_s, "%.3f") +
+           " s before heel contact, " + F(1000 * s.floor_contact.depth_m, "%.1f") + " mm deep)";
     std::snprintf(line, sizeof line, "%-5d %-8s %10s %10s %10s %9s %9s %9s %10s %10s  %s\n", run.swing_index, ToString(run.status),
                   F(s.min_heel_clearance_m).c_str(), F(s.min_toe_clearance_m).c_str(), F(s.min_foot_clearance_m).c_str(),
                   F(s.knee_angle_at_heel_contact_rad).c_str(), F(s.locked_at_s, "%.3f").c_str(), F(s.peak_knee_torque_Nm, "%.2f").c_str(),

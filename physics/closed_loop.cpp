@@ -123,6 +123,12 @@ void Finish(const SwingInputs& in, const KneeTarget& target, const SimulationSet
       su.min_foot_clearance_m =
           std::isnan(su.min_foot_clearance_m) ? se.foot_clearance_m[i] : std::min(su.min_foot_clearance_m, se.foot_clearance_m[i]);
     }
+    su.max_knee_flexion_rad = std::isnan(su.max_knee_flexion_rad) ? 2 * kPi - se.q3_rad[i]
+                                                                   : std::max(su.max_knee_flexion_rad, 2 * kPi - se.q3_rad[i]);
+    if (std::isfinite(se.q3d_rad[i]))
+      su.max_desired_knee_flexion_rad = std::isnan(su.max_desired_knee_flexion_rad)
+                                            ? 2 * kPi - se.q3d_rad[i]
+                                            : std::max(su.max_desired_knee_flexion_rad, 2 * kPi - se.q3d_rad[i]);
     const double a = std::abs(se.knee_torque_Nm[i]);
     su.peak_knee_torque_Nm = std::isnan(su.peak_knee_torque_Nm) ? a : std::max(su.peak_knee_torque_Nm, a);
   }
@@ -146,6 +152,9 @@ void Finish(const SwingInputs& in, const KneeTarget& target, const SimulationSet
       fc.point = s < 1.0 / 3 ? "heel" : s > 2.0 / 3 ? "toe" : "sole";
       fc.phase = fc.t_s < in.t1_s ? "initial" : fc.t_s <= in.t2_s ? "mid" : "terminal";
       fc.before_heel_contact_s = in.heel_contact_s - fc.t_s;
+      fc.kind = fc.point == "heel" && fc.phase == "terminal" ? "early_heel_contact" : "scuff";
+      fc.depth_m = -d;
+      for (size_t k = i + 1; k < n && se.foot_clearance_m[k] <= 0; ++k) fc.depth_m = std::max(fc.depth_m, -se.foot_clearance_m[k]);
       break;
     }
   }

@@ -31,6 +31,11 @@ struct FloorContact {
   std::string point;                   // "heel", "sole" or "toe"
   std::string phase;                   // "initial" (toe-off -> t1), "mid" (t1 -> t2), "terminal" (t2 -> heel contact)
   double before_heel_contact_s = kNaN; // heel-contact time minus t_s
+  double depth_m = kNaN;               // deepest the foot goes into the floor before it clears it again (> 0)
+  // "early_heel_contact": the heel lands in terminal swing before the recorded heel contact (the
+  // step ends early); "scuff": any other contact (toe or sole, or the heel before terminal swing), a
+  // trip risk.
+  std::string kind;
 };
 
 struct SwingSummary {
@@ -40,6 +45,8 @@ struct SwingSummary {
   FloorContact floor_contact;           // first contact before heel contact, if any
   double knee_angle_at_heel_contact_rad = kNaN;  // q3 at the heel-contact time (2 pi straight)
   double locked_at_s = kNaN;            // time the knee locked at full extension (NaN: never)
+  double max_knee_flexion_rad = kNaN;          // largest flexion 2 pi - q3 of the knee over the swing
+  double max_desired_knee_flexion_rad = kNaN;  // largest flexion 2 pi - q3d the controller asked for (its feasibility)
   double peak_knee_torque_Nm = kNaN;    // largest |tau| of Eq. (21) at the output times
   double knee_positive_work_J = kNaN;   // integral of max(tau q3_dot, 0)
   double knee_negative_work_J = kNaN;   // integral of min(tau q3_dot, 0) (<= 0)

@@ -44,7 +44,7 @@ ConditionStats MakeStats(const std::vector<const ConditionRun*>& runs, double ca
   ConditionStats s;
   s.cadence_spm = cadence;
   s.controller = k;
-  std::vector<double> heel, knee, toe, im, ref, tq;
+  std::vector<double> heel, knee, toe, im, ref, tq, flex;
   for (const ConditionRun* r : runs) {
     ++s.n;
     if (r->status != RunStatus::kOk) continue;
@@ -52,6 +52,7 @@ ConditionStats MakeStats(const std::vector<const ConditionRun*>& runs, double ca
     const SwingSummary& u = r->summary;
     if (std::isfinite(u.locked_at_s)) ++s.n_locked;
     if (u.floor_contact.occurred) ++s.n_floor_contact;
+    if (u.floor_contact.occurred && u.floor_contact.kind == "scuff") ++s.n_scuff;
     auto add = [](std::vector<double>& v, double x) {
       if (std::isfinite(x)) v.push_back(x);
     };
@@ -61,6 +62,10 @@ ConditionStats MakeStats(const std::vector<const ConditionRun*>& runs, double ca
     add(im, u.rms_error_vs_inertial_rad);
     add(ref, u.rms_error_vs_reference_rad);
     add(tq, u.peak_knee_torque_Nm);
+    add(flex, u.max_desired_knee_flexion_rad);
+    if (u.floor_contact.occurred && std::isfinite(u.floor_contact.depth_m))
+      s.floor_contact_depth_max_m = std::isnan(s.floor_contact_depth_max_m) ? u.floor_contact.depth_m
+                                                                            : std::max(s.floor_contact_depth_max_m, u.floor_contact.depth_m);
   }
   double sd;
   MeanSd(heel, s.min_heel_clearance_mean_m, s.min_heel_clearance_sd_m);
@@ -69,6 +74,8 @@ ConditionStats MakeStats(const std::vector<const ConditionRun*>& runs, double ca
   MeanSd(im, s.rms_vs_inertial_mean_rad, sd);
   MeanSd(ref, s.rms_vs_reference_mean_rad, sd);
   MeanSd(tq, s.peak_torque_mean_Nm, sd);
+  MeanSd(flex, s.max_desired_flexion_mean_rad, s.max_desired_flexion_sd_rad);
+  if (!flex.empty()) s.max_desired_flexion_max_rad = *std::max_element(flex.begin(), flex.end());
   return s;
 }
 
@@ -105,13 +112,18 @@ nlohmann::json StatsJson(const ConditionStats& s) {
           {"n_ok", s.n_ok},
           {"n_locked", s.n_locked},
           {"n_floor_contact", s.n_floor_contact},
+          {"n_scuff", s.n_scuff},
           {"min_heel_clearance_m", {{"mean", JsonNumber(s.min_heel_clearance_mean_m)}, {"sd", JsonNumber(s.min_heel_clearance_sd_m)}}},
           {"knee_angle_at_heel_contact_rad",
            {{"mean", JsonNumber(s.knee_at_heel_contact_mean_rad)}, {"sd", JsonNumber(s.knee_at_heel_contact_sd_rad)}}},
           {"min_toe_clearance_m", {{"mean", JsonNumber(s.min_toe_clearance_mean_m)}, {"sd", JsonNumber(s.min_toe_clearance_sd_m)}}},
           {"rms_error_vs_inertial_rad", {{"mean", JsonNumber(s.rms_vs_inertial_mean_rad)}}},
           {"rms_error_vs_reference_rad", {{"mean", JsonNumber(s.rms_vs_reference_mean_rad)}}},
-          {"peak_knee_torque_Nm", {{"mean", JsonNumber(s.peak_torque_mean_Nm)}}}};
+          {"peak_knee_torque_Nm", {{"mean", JsonNumber(s.peak_torque_mean_Nm)}}},
+          {"max_desired_knee_flexion_rad",
+           {{"mean", JsonNumber(s.max_desired_flexion_mean_rad)}, {"sd", JsonNumber(s.max_desired_flexion_sd_rad)},
+            {"max", JsonNumber(s.max_desired_flexion_max_rad)}}},
+          {"floor_contact_depth_m", {{"max", JsonNumber(s.floor_contact_depth_max_m)}}}};
 }
 
 nlohmann::json ConditionJson(const ConditionResult& c) {
@@ -336,6 +348,31 @@ nlohmann::json ReproduceJson(const ReproduceResult& r) {
           {"timing_s", {{"maps", r.seconds_maps}, {"runs", r.seconds_runs}, {"loading", r.seconds_loading}}}};
 }
 
+// Condition 3 in words: does Eq. (16) at the first step ask for a knee motion that steady walking
+// never needs (the paper: it "failed to generate feasible knee joint angles"), and does Eq. (14)
+// with the initiation A not?
+std::string InitiationVerdict(const ReproduceResult& r) {
+  double steady_max = kNaN;
+  for (const auto& s : r.steady.stats)
+    if (s.controller == ControllerKind::kAdaptive && std::isfinite(s.max_desired_flexion_max_rad))
+      steady_max = std::isnan(steady_max) ? s.max_desired_flexion_max_rad : std::max(steady_max, s.max_desired_flexion_max_rad);
+  const ConditionStats *ad = nullptr, *fx = nullptr;
+  for (const auto& s : r.initiation.stats) {
+    if (s.controller == ControllerKind::kAdaptive) ad = &s;
+    if (s.controller == ControllerKind::kFixed) fx = &s;
+  }
+  if (!ad || !fx || std::isnan(steady_max) || std::isnan(ad->max_desired_flexion_mean_rad)) return "";
+  std::ostringstream o;
+  o << "Condition 3 in short: at the first step Eq. (16) asks for " << Fmt(ad->max_desired_flexion_mean_rad, "%.2f")
+    << " rad of knee flexion on average (" << Fmt(ad->max_desired_flexion_mean_rad * 180 / kPi, "%.0f")
+    << " deg), against at most " << Fmt(steady_max, "%.2f") << " rad in any steady run; Eq. (14) with the initiation A asks for "
+    << Fmt(fx->max_desired_flexion_mean_rad, "%.2f") << " rad. RMS against the recorded knee: "
+    << Fmt(ad->rms_vs_reference_mean_rad, "%.3f") << " rad (Eq. 16) vs " << Fmt(fx->rms_vs_reference_mean_rad, "%.3f")
+    << " rad (Eq. 14). With these gains the knee lags the target, so whether it still extends by heel "
+    << "contact depends on the gains (the paper's run stayed flexed: 4.73 rad).\n";
+  return o.str();
+}
+
 std::string ReproduceTables(const ReproduceResult& r) {
   std::ostringstream o;
   std::vector<ControllerKind> ks;
@@ -369,22 +406,31 @@ std::string ReproduceTables(const ReproduceResult& r) {
   steady_table("Minimum toe clearance in mid-swing [m]", [](const ConditionStats& s) {
     return MeanSdText(s.min_toe_clearance_mean_m, s.min_toe_clearance_sd_m);
   });
-  steady_table("Runs ok / locked at full extension / floor contact before heel contact", [](const ConditionStats& s) {
-    return std::to_string(s.n_ok) + "/" + std::to_string(s.n_locked) + "/" + std::to_string(s.n_floor_contact) + " of " +
-           std::to_string(s.n);
-  });
+  steady_table("Runs ok / locked at full extension / floor contact before heel contact (of which scuffs)",
+               [](const ConditionStats& s) {
+                 return std::to_string(s.n_ok) + "/" + std::to_string(s.n_locked) + "/" + std::to_string(s.n_floor_contact) +
+                        " (" + std::to_string(s.n_scuff) + ") of " + std::to_string(s.n);
+               });
   steady_table("RMS of q3 against the inertial motion [rad]",
                [](const ConditionStats& s) { return Fmt(s.rms_vs_inertial_mean_rad); });
+  steady_table("Deepest floor contact [m] (the foot into the floor before heel contact; - : none)",
+               [](const ConditionStats& s) { return Fmt(s.floor_contact_depth_max_m); });
+  steady_table("Largest knee flexion the controller asks for [rad], mean (SD)", [](const ConditionStats& s) {
+    return MeanSdText(s.max_desired_flexion_mean_rad, s.max_desired_flexion_sd_rad);
+  });
 
   auto other = [&](const ConditionResult& c, const char* title, std::map<ControllerKind, std::pair<std::string, std::string>> paper) {
     o << title << "\n";
-    std::vector<std::vector<std::string>> rows = {{"controller", "runs", "ok", "locked", "floor contact",
-                                                   "min heel clearance[m]", "paper", "knee at heel contact[rad]", "paper"}};
+    std::vector<std::vector<std::string>> rows = {{"controller", "runs", "ok", "locked", "contact (scuff)",
+                                                   "min heel clearance[m]", "paper", "knee at heel contact[rad]", "paper",
+                                                   "asked flexion[rad]", "RMS vs recorded[rad]"}};
     for (const auto& s : c.stats) {
       auto p = paper.count(s.controller) ? paper[s.controller] : std::pair<std::string, std::string>{"", ""};
       rows.push_back({ToString(s.controller), std::to_string(s.n), std::to_string(s.n_ok), std::to_string(s.n_locked),
-                      std::to_string(s.n_floor_contact), MeanSdText(s.min_heel_clearance_mean_m, s.min_heel_clearance_sd_m),
-                      p.first, MeanSdText(s.knee_at_heel_contact_mean_rad, s.knee_at_heel_contact_sd_rad), p.second});
+                      std::to_string(s.n_floor_contact) + " (" + std::to_string(s.n_scuff) + ")",
+                      MeanSdText(s.min_heel_clearance_mean_m, s.min_heel_clearance_sd_m),
+                      p.first, MeanSdText(s.knee_at_heel_contact_mean_rad, s.knee_at_heel_contact_sd_rad), p.second,
+                      MeanSdText(s.max_desired_flexion_mean_rad, s.max_desired_flexion_sd_rad), Fmt(s.rms_vs_reference_mean_rad)});
     }
     o << Table(rows) << "\n";
   };
@@ -392,6 +438,7 @@ std::string ReproduceTables(const ReproduceResult& r) {
         {{ControllerKind::kAdaptive, {"0.0732 (0.00445)", "6.28 (0.00368)"}}});
   other(r.initiation, "Condition 3 (initiation of walking: the first step)",
         {{ControllerKind::kAdaptive, {"0.148 (0.00717)", "4.73 (0.0877)"}}, {ControllerKind::kFixed, {"0.0269 (0.00451)", "6.01 (0.00807)"}}});
+  o << InitiationVerdict(r) << "\n";
   o << r.num_runs << " runs in " << Fmt(r.seconds_runs, "%.2f") << " s (maps fitted in " << Fmt(r.seconds_maps, "%.2f")
     << " s)\n";
   for (const auto& n : r.notes) o << "note: " << n << "\n";

@@ -48,11 +48,15 @@ struct ConditionStats {
   double cadence_spm = kNaN;  // NaN: the whole condition
   ControllerKind controller = ControllerKind::kAdaptive;
   int n = 0, n_ok = 0, n_locked = 0, n_floor_contact = 0;
+  int n_scuff = 0;  // floor contacts of kind "scuff" (the others: early heel contacts)
   double min_heel_clearance_mean_m = kNaN, min_heel_clearance_sd_m = kNaN;
   double knee_at_heel_contact_mean_rad = kNaN, knee_at_heel_contact_sd_rad = kNaN;
   double min_toe_clearance_mean_m = kNaN, min_toe_clearance_sd_m = kNaN;
   double rms_vs_inertial_mean_rad = kNaN, rms_vs_reference_mean_rad = kNaN;
   double peak_torque_mean_Nm = kNaN;
+  double max_desired_flexion_mean_rad = kNaN, max_desired_flexion_sd_rad = kNaN;  // 2 pi - min q3d
+  double max_desired_flexion_max_rad = kNaN;  // the largest over the runs
+  double floor_contact_depth_max_m = kNaN;    // deepest floor contact over the runs
 };
 
 struct ConditionResult {

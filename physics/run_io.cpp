@@ -34,7 +34,8 @@ nlohmann::json SummaryJson(const SwingSummary& s) {
   if (s.floor_contact.occurred) {
     const FloorContact& c = s.floor_contact;
     fc = {{"t_s", JsonNumber(c.t_s)},   {"x_m", JsonNumber(c.x_m)},     {"y_m", JsonNumber(c.y_m)},
-          {"point", c.point},    {"phase", c.phase},      {"before_heel_contact_s", JsonNumber(c.before_heel_contact_s)}};
+          {"point", c.point},    {"phase", c.phase},      {"before_heel_contact_s", JsonNumber(c.before_heel_contact_s)},
+          {"depth_m", JsonNumber(c.depth_m)},     {"kind", c.kind}};
   }
   return {{"min_heel_clearance_m", JsonNumber(s.min_heel_clearance_m)},
           {"min_toe_clearance_m", JsonNumber(s.min_toe_clearance_m)},
@@ -42,6 +43,8 @@ nlohmann::json SummaryJson(const SwingSummary& s) {
           {"floor_contact", fc},
           {"knee_angle_at_heel_contact_rad", JsonNumber(s.knee_angle_at_heel_contact_rad)},
           {"locked_at_s", JsonNumber(s.locked_at_s)},
+          {"max_knee_flexion_rad", JsonNumber(s.max_knee_flexion_rad)},
+          {"max_desired_knee_flexion_rad", JsonNumber(s.max_desired_knee_flexion_rad)},
           {"peak_knee_torque_Nm", JsonNumber(s.peak_knee_torque_Nm)},
           {"knee_positive_work_J", JsonNumber(s.knee_positive_work_J)},
           {"knee_negative_work_J", JsonNumber(s.knee_negative_work_J)},

@@ -45,6 +45,16 @@ TEST(AnalysisBuiltin, FourSynergyModesExplainOver99Percent) {
   }
 }
 
+// The default training classes of Eq. (16): the paper's four when the data has them all, else every
+// class from 85 steps/min (the paper left slower walking out), else every class.
+TEST(AnalysisTraining, DefaultCadencesFollowTheData) {
+  EXPECT_EQ(DefaultTrainCadences(std::set<double>{70, 85, 90, 100, 115, 130}), kPaperTrainCadencesSpm);
+  EXPECT_EQ(DefaultTrainCadences(std::set<double>{75, 80, 100, 115, 120, 155}), (std::vector<double>{100, 115, 120, 155}));
+  EXPECT_EQ(DefaultTrainCadences(std::set<double>{60, 70, 80}), (std::vector<double>{60, 70, 80}));
+  EXPECT_TRUE(DefaultTrainCadences(std::set<double>{}).empty());
+  EXPECT_EQ(DefaultTrainCadences(Builtin()), kPaperTrainCadencesSpm);
+}
+
 TEST(AnalysisBuiltin, AdaptiveMapRmsWithinAFactorOfThreeOfTableIV) {
   const AnalysisResult& r = BuiltinAnalysis();
   ASSERT_TRUE(r.adaptive_map.has_value());

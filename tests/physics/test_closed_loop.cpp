@@ -96,6 +96,65 @@ TEST_F(BuiltinLibrary, Condition3InitiationMapWorksWhereTheAdaptiveMapBreaksDown
   EXPECT_LE(a.knee_at_heel_contact_mean_rad, f.knee_at_heel_contact_mean_rad);
 }
 
+// The paper's words for condition 3: Eq. (16) "failed to generate feasible knee joint angles". On the
+// built-in library it asks for far more knee flexion at the first step than any steady run needs,
+// while Eq. (14) with the initiation A stays inside the steady range.
+TEST_F(BuiltinLibrary, Condition3AdaptiveMapAsksForInfeasibleFlexion) {
+  double steady_max = 0;
+  for (const auto& s : result_->steady.stats)
+    if (s.controller == ControllerKind::kAdaptive) steady_max = std::max(steady_max, s.max_desired_flexion_max_rad);
+  const ConditionStats& a = Stats(result_->initiation, ControllerKind::kAdaptive);
+  const ConditionStats& f = Stats(result_->initiation, ControllerKind::kFixed);
+  std::printf("largest asked knee flexion: steady (adaptive) %.3f rad; initiation adaptive %.3f (%.3f), fixed %.3f (%.3f) rad\n",
+              steady_max, a.max_desired_flexion_mean_rad, a.max_desired_flexion_sd_rad, f.max_desired_flexion_mean_rad,
+              f.max_desired_flexion_sd_rad);
+  ASSERT_GT(steady_max, 0.8);  // steady walking flexes the knee some 60-80 degrees
+  ASSERT_LT(steady_max, kPi / 2);
+  EXPECT_GT(a.max_desired_flexion_mean_rad - 2 * a.max_desired_flexion_sd_rad, steady_max + 0.5);
+  EXPECT_LT(f.max_desired_flexion_max_rad, steady_max);
+  EXPECT_GT(a.rms_vs_reference_mean_rad, 2.0 * f.rms_vs_reference_mean_rad);
+  EXPECT_NE(ReproduceTables(*result_).find("Condition 3 in short"), std::string::npos);
+}
+
+// Every floor contact has a kind and a depth that match the foot clearance series.
+TEST_F(BuiltinLibrary, FloorContactsHaveKindAndDepth) {
+  int checked = 0;
+  for (const ConditionRun& run : result_->steady.runs) {
+    const FloorContact& c = run.summary.floor_contact;
+    if (!c.occurred) continue;
+    EXPECT_TRUE(c.kind == "scuff" || c.kind == "early_heel_contact") << c.kind;
+    EXPECT_EQ(c.kind == "early_heel_contact", c.point == "heel" && c.phase == "terminal");
+    EXPECT_GT(c.depth_m, 0.0);
+    EXPECT_LT(c.depth_m, 0.05);
+    ++checked;
+  }
+  EXPECT_GT(checked, 0);
+  // One run in full: the depth is the deepest foot clearance of the contact episode.
+  const ProcessedTrial* t = lib_->Find("S1_steady_100_t1");
+  ASSERT_NE(t, nullptr);
+  ControllerSpec replay;
+  replay.kind = ControllerKind::kReplay;
+  const SwingRun r = RunSwing(PrepareSwing(*t, 0, PrepareOptions{}), replay, SimulationSettings{});
+  ASSERT_TRUE(r.ok());
+  const FloorContact& c = r.summary.floor_contact;
+  if (c.occurred) {
+    double deepest = 0;
+    bool in = false;
+    for (size_t k = 0; k < r.series.size(); ++k) {
+      if (r.series.t_s[k] + 1e-12 < c.t_s) continue;
+      const double d = r.series.foot_clearance_m[k];
+      if (d > 0 && in) break;
+      if (d <= 0) in = true, deepest = std::max(deepest, -d);
+    }
+    EXPECT_NEAR(c.depth_m, deepest, 1e-12);
+  }
+  // The summary's flexions are those of the series.
+  double min_q3 = 1e9, min_q3d = 1e9;
+  for (size_t k = 0; k < r.series.size(); ++k) min_q3 = std::min(min_q3, r.series.q3_rad[k]), min_q3d = std::min(min_q3d, r.series.q3d_rad[k]);
+  EXPECT_NEAR(r.summary.max_knee_flexion_rad, kTwoPi - min_q3, 1e-12);
+  EXPECT_NEAR(r.summary.max_desired_knee_flexion_rad, kTwoPi - min_q3d, 1e-12);
+}
+
 TEST_F(BuiltinLibrary, EveryControllerRunsOnSteadyWalking) {
   for (ControllerKind k : {ControllerKind::kFixed, ControllerKind::kReplay, ControllerKind::kTimed}) {
     const ConditionStats& s = Stats(result_->steady, k, 100.0);

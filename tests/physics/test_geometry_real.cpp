@@ -6,6 +6,9 @@
 #include <cstdio>
 
 #include "core/pipeline.h"
+#include "physics/simulate.h"
+#include "core/library.h"
+#include "core/analysis.h"
 #include "physics/closed_loop.h"
 #include "tests/core/gait_data.h"
 
@@ -55,6 +58,35 @@ TEST(GeometryReal, ReplayReproducesRecordedHeelHeight) {
   std::printf("worst trial %.1f mm; mean %.1f mm (naive chain %.1f mm)\n", 1e3 * worst, 1e3 * model_mean / trials,
               1e3 * naive_mean / trials);
   EXPECT_LT(model_mean, naive_mean);
+}
+
+// The adaptive map with its defaults on a lab's own recordings: fitted on the loaded trials (here
+// every cadence class from 85 steps/min, as the paper's four are not all in the data), it keeps the
+// closed-loop knee near the recorded one and extends it by heel contact on every steady swing.
+TEST(GeometryReal, AdaptiveMapWithDefaultsTracksTheRecordedKnee) {
+  KNEESIM_REQUIRE_GAIT_DATA();
+  const TrialLibrary lib = LoadTrials({testing::GaitDir()}, PipelineOptions{});
+  const std::vector<double> train = DefaultTrainCadences(lib);
+  ASSERT_FALSE(train.empty());
+  EXPECT_NE(train, kPaperTrainCadencesSpm);  // the real data are at self-selected speeds
+  int runs = 0;
+  double worst = 0, sum = 0;
+  for (const ProcessedTrial& t : lib.trials) {
+    if (t.trial.condition != Condition::kSteady || t.swings.empty() || t.trial.id.find("_C") == std::string::npos) continue;
+    SimulateRequest req;
+    req.trial_id = t.trial.id;
+    const SimulateResult res = RunSimulate(lib, req);
+    for (const SwingRun& r : res.runs) {
+      ASSERT_TRUE(r.ok()) << t.trial.id << ": " << r.message;
+      EXPECT_NEAR(r.summary.knee_angle_at_heel_contact_rad, kTwoPi, 0.05) << t.trial.id << " swing " << r.swing_index;
+      EXPECT_LT(r.summary.rms_error_vs_reference_rad, 0.25) << t.trial.id << " swing " << r.swing_index;
+      worst = std::max(worst, r.summary.rms_error_vs_reference_rad);
+      sum += r.summary.rms_error_vs_reference_rad, ++runs;
+    }
+  }
+  ASSERT_GT(runs, 20);
+  std::printf("adaptive on %d real swings: RMS vs the recorded knee %.3f rad mean, %.3f worst\n", runs, sum / runs, worst);
+  EXPECT_LT(sum / runs, 0.12);
 }
 
 TEST(GeometryReal, ProsthesisLengthFollowsTheIntactSide) {
