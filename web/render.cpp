@@ -111,13 +111,17 @@ void Line(const Vec2& a, const Vec2& b, double width, const std::array<uint8_t, 
   glEnd();
 }
 
-// Text in the 5x7 font, s pixels per font pixel, top-left corner at (x, y).
-double TextWidth(const std::string& s, int scale) { return static_cast<double>(s.size()) * kGlyphAdvance * scale; }
+// UTF-8 text in the 5x7 font as it is (upper case stays upper case), s pixels per font pixel,
+// top-left corner at (x, y).
+double TextWidth(const std::string& s, int scale) {
+  return static_cast<double>(GlyphCodes(s).size()) * kGlyphAdvance * scale;
+}
 void Text(const std::string& s, double x, double y, int scale, const std::array<uint8_t, 3>& base) {
   SetColor(ToRgb(base), 1.f);
   glBegin(GL_QUADS);
-  for (size_t i = 0; i < s.size(); ++i) {
-    const auto rows = Glyph(s[i]);
+  const std::u32string codes = GlyphCodes(s);
+  for (size_t i = 0; i < codes.size(); ++i) {
+    const auto rows = Glyph(codes[i]);
     const double gx = x + static_cast<double>(i) * kGlyphAdvance * scale;
     for (int r = 0; r < kGlyphHeight; ++r)
       for (int c = 0; c < kGlyphWidth; ++c) {
