@@ -32,6 +32,8 @@ void AddServeCommand(CLI::App& app, int& exit_code) {
     std::string engine = "simbody";
     std::string db = "kneesim.db";
     int workers = 0;
+    bool quiet = false;
+    std::string access_log = "-";
   };
   auto o = std::make_shared<Opts>();
   CLI::App* cmd = app.add_subcommand(
@@ -48,6 +50,11 @@ void AddServeCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--max-runs", o->max_runs, "simulation runs kept in memory")->check(CLI::Range(1, 100000))->capture_default_str();
   cmd->add_option("--db", o->db, "SQLite file of the batch jobs (created if absent; '' disables /api/jobs)")->capture_default_str();
   cmd->add_option("--workers", o->workers, "threads that run batch jobs (0: one per core)")->check(CLI::Range(0, 256))->capture_default_str();
+  auto* quiet = cmd->add_flag("--quiet", o->quiet, "no request log");
+  cmd->add_option("--access-log", o->access_log,
+                  "append the request log to this file ('-': stderr, the default); one line per request: time "
+                  "(UTC), remote address, method, target, status, body bytes, duration in ms")
+      ->excludes(quiet);
   cmd->add_option("--engine", o->engine, "default integration of a run: the Simbody model, or Eq. (19) in closed form")
       ->check(CLI::IsMember({"simbody", "closed_form"}))
       ->capture_default_str();
@@ -59,6 +66,7 @@ void AddServeCommand(CLI::App& app, int& exit_code) {
     so.threads = o->threads;
     so.db_path = o->db;
     so.job_workers = o->workers;
+    so.access_log = o->quiet ? "" : o->access_log;
     so.service.data = o->data.data;
     so.service.pipeline = o->data.Pipeline();
     so.service.max_runs = o->max_runs;

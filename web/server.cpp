@@ -9,14 +9,20 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cerrno>
 #include <cmath>
 #include <condition_variable>
 #include <cstdio>
+#include <cstring>
+#include <ctime>
+#include <fcntl.h>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <mutex>
 #include <sstream>
+#include <thread>
+#include <unistd.h>
 
 #include "core/error.h"
 #include "web/api_error.h"
@@ -185,6 +191,108 @@ FrameSize QuerySize(const httplib::Request& req) {
           static_cast<int>(QueryNumber(req, "height", 360, 16, 1080, "px"))};
 }
 
+// The request log of ServerOptions::access_log: one line per request, written with a single
+// write(2) under a lock (O_APPEND for a file), so lines never interleave, also with other
+// processes appending to the same file. A request is timed from the pre-routing handler (its
+// head is read) to the logger (its response is written, a stream's last frame included), on the
+// HTTP thread that serves it, which is how the two are matched.
+class AccessLog {
+ public:
+  static constexpr size_t kMaxTargetChars = 200;  // longer request targets are cut, ending in "..."
+
+  explicit AccessLog(const std::string& target) {
+    if (target == "-") return;  // fd_ stays stderr
+    fd_ = ::open(target.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+    if (fd_ < 0)
+      throw InputError("access_log", "cannot open '" + target + "' for appending: " + std::strerror(errno));
+    owns_fd_ = true;
+  }
+  ~AccessLog() {
+    if (owns_fd_) ::close(fd_);
+  }
+  AccessLog(const AccessLog&) = delete;
+  AccessLog& operator=(const AccessLog&) = delete;
+
+  // The calling thread's request starts now.
+  void Begin(const httplib::Request& req) {
+    std::lock_guard<std::mutex> lock(mu_);
+    pending_[std::this_thread::get_id()] = {&req, std::chrono::steady_clock::now(), std::chrono::system_clock::now(), 0};
+  }
+  // Body bytes the calling thread's request streamed (chunked responses have no body string).
+  void AddStreamed(size_t bytes) {
+    std::lock_guard<std::mutex> lock(mu_);
+    auto it = pending_.find(std::this_thread::get_id());
+    if (it != pending_.end()) it->second.streamed_bytes += bytes;
+  }
+  // Writes the line of the calling thread's request, now answered:
+  // time (ISO 8601 UTC, ms) remote method target status body_bytes duration_ms.
+  void End(const httplib::Request& req, const httplib::Response& res) {
+    const auto now = std::chrono::steady_clock::now();
+    Pending p{&req, now, std::chrono::system_clock::now(), 0};
+    std::lock_guard<std::mutex> lock(mu_);
+    auto it = pending_.find(std::this_thread::get_id());
+    // Requests httplib refuses before routing (malformed request line, URI too long) have no
+    // Begin: they are logged at 0 ms.
+    if (it != pending_.end() && it->second.req == &req) p = it->second;
+    if (it != pending_.end()) pending_.erase(it);
+    const double duration_ms = std::chrono::duration<double, std::milli>(now - p.start).count();
+    const size_t bytes = res.body.empty() ? std::max(p.streamed_bytes, res.content_length_) : res.body.size();
+    char tail[96];
+    std::snprintf(tail, sizeof tail, " %d %zu %.3f\n", res.status, bytes, duration_ms);
+    const std::string line = Iso8601Utc(p.wall) + ' ' + Field(req.remote_addr, 64) + ' ' + Field(req.method, 16) + ' ' +
+                             Field(req.target, kMaxTargetChars) + tail;
+    for (size_t done = 0; done < line.size();) {
+      const ssize_t n = ::write(fd_, line.data() + done, line.size() - done);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) break;  // a full disk or a closed stderr must not stop the server
+      done += static_cast<size_t>(n);
+    }
+  }
+
+ private:
+  struct Pending {
+    const httplib::Request* req;  // tells a request from an earlier one on the same thread
+    std::chrono::steady_clock::time_point start;
+    std::chrono::system_clock::time_point wall;
+    size_t streamed_bytes;
+  };
+
+  static std::string Iso8601Utc(std::chrono::system_clock::time_point t) {
+    const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(t.time_since_epoch()).count();
+    const std::time_t secs = static_cast<std::time_t>(ms / 1000);
+    std::tm tm{};
+    gmtime_r(&secs, &tm);
+    char buf[40];
+    const size_t n = std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%S", &tm);
+    std::snprintf(buf + n, sizeof buf - n, ".%03dZ", static_cast<int>(ms % 1000));
+    return buf;
+  }
+  // One token without spaces: a byte outside printable ASCII becomes %XX (a request target
+  // arrives percent-encoded already); "-" when empty; cut after max_chars, ending in "...".
+  static std::string Field(const std::string& v, size_t max_chars) {
+    if (v.empty()) return "-";
+    std::string out;
+    size_t i = 0;
+    for (; i < v.size() && out.size() < max_chars; ++i) {
+      const auto c = static_cast<unsigned char>(v[i]);
+      if (c > 0x20 && c < 0x7F) {
+        out += static_cast<char>(c);
+      } else {
+        char hex[4];
+        std::snprintf(hex, sizeof hex, "%%%02X", c);
+        out += hex;
+      }
+    }
+    if (i < v.size()) out += "...";
+    return out;
+  }
+
+  std::mutex mu_;
+  std::map<std::thread::id, Pending> pending_;
+  int fd_ = STDERR_FILENO;
+  bool owns_fd_ = false;
+};
+
 }  // namespace
 
 std::string DefaultUiDir() { return KNEESIM_UI_DIR; }
@@ -193,6 +301,7 @@ struct Server::Impl {
   ServerOptions opt;
   Service service;
   std::map<std::string, StaticFile> files;
+  std::unique_ptr<AccessLog> access_log;  // when opt.access_log is set; outlives http's threads
   httplib::Server http;
   RendererPool renderers;
   std::atomic<int> streams{0};
@@ -205,6 +314,7 @@ struct Server::Impl {
 
   explicit Impl(ServerOptions o)
       : opt(std::move(o)), service(opt.service), files(LoadUi(opt.ui_dir.empty() ? DefaultUiDir() : opt.ui_dir)) {
+    if (!opt.access_log.empty()) access_log = std::make_unique<AccessLog>(opt.access_log);
     if (!opt.db_path.empty()) {
       job_store = std::make_unique<JobStore>(opt.db_path);
       jobs = std::make_unique<JobManager>(
@@ -264,6 +374,13 @@ struct Server::Impl {
     http.set_payload_max_length(std::max(opt.max_upload_bytes, opt.max_json_bytes));
     http.set_read_timeout(10);
     http.set_write_timeout(10);
+    if (access_log) {
+      http.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response&) {
+        access_log->Begin(req);
+        return httplib::Server::HandlerResponse::Unhandled;
+      });
+      http.set_logger([this](const httplib::Request& req, const httplib::Response& res) { access_log->End(req, res); });
+    }
 
     http.set_exception_handler([](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
       std::string what = "unknown exception";
@@ -456,6 +573,7 @@ struct Server::Impl {
           part.reserve(head.size() + jpg.size() + 2);
           part.append(head).append(jpg).append("\r\n");
           if (!sink.write(part.data(), part.size())) return false;
+          if (self->access_log) self->access_log->AddStreamed(part.size());
           ++st->frame;
           st->next += std::chrono::microseconds(static_cast<long>(1e6 / st->fps));
           const auto now = std::chrono::steady_clock::now();

@@ -33,6 +33,10 @@ struct ServerOptions {
   bool test_routes = false;        // adds GET /api/_test/throw?kind=std|other (tests of the 500 path)
   std::string db_path;             // SQLite file of the batch jobs; empty: no /api/jobs routes
   int job_workers = 0;             // threads that run batch jobs (0: one per core)
+  // One line per request: time (ISO 8601 UTC), remote address, method, target (cut at 200
+  // characters), status, body bytes, duration in ms. "": no log, "-": stderr, else a file
+  // appended to (InputError when it cannot be opened).
+  std::string access_log;
   ServiceOptions service;
 };
 
