@@ -28,12 +28,19 @@ if(KNEESIM_WEB_TEST_SOURCES)
   gtest_discover_tests(web_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 endif()
 
-# The browser test: Debian's chromium driven by playwright-core (.ci/install-web.sh installs both).
+# The browser tests, one flow (tests/browser/common.mjs) in two browsers: Debian's chromium driven
+# by playwright-core, and Debian's firefox-esr driven by puppeteer-core over WebDriver BiDi
+# (.ci/install-web.sh installs the browsers and the npm packages).
 find_program(KNEESIM_NODE node)
 if(KNEESIM_NODE AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/browser/ui.test.mjs)
   add_test(NAME browser_ui COMMAND ${KNEESIM_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/ui.test.mjs
            --exe $<TARGET_FILE:kneesim> --out ${CMAKE_BINARY_DIR}/browser-test)
   set_tests_properties(browser_ui PROPERTIES TIMEOUT 300)
+endif()
+if(KNEESIM_NODE AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/browser/firefox.test.mjs)
+  add_test(NAME browser_ui_firefox COMMAND ${KNEESIM_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/firefox.test.mjs
+           --exe $<TARGET_FILE:kneesim> --out ${CMAKE_BINARY_DIR}/browser-test)
+  set_tests_properties(browser_ui_firefox PROPERTIES TIMEOUT 300)
 endif()
 
 # End-to-end tests of the kneesim executable.
