@@ -58,6 +58,17 @@ struct TempDir {
 
 }  // namespace
 
+namespace {
+// What POST /api/sweep (and the UI's what-if panel) can vary, as /api/parameters lists it.
+const std::vector<std::string>& SweepableParameters() {
+  static const std::vector<std::string> names = {
+      "cadence_spm", "prosthesis.mass_kg", "prosthesis.com_from_knee_m", "prosthesis.inertia_kgm2", "prosthesis.length_m",
+      "prosthesis.foot_length_m", "prosthesis.foot_toe_spring_m", "prosthesis.foot_dorsiflexion_rad", "gains.kp", "gains.kd",
+      "gains.kf", "controller", "condition", "subject", "engine"};
+  return names;
+}
+}  // namespace
+
 json SimRequest::ToJson() const {
   auto num = [](double v) { return std::isnan(v) ? json(nullptr) : json(v); };
   return {{"condition", condition},
@@ -71,7 +82,9 @@ json SimRequest::ToJson() const {
             {"com_from_knee_m", num(com_from_knee_m)},
             {"inertia_kgm2", num(inertia_kgm2)},
             {"length_m", num(length_m)},
-            {"foot_length_m", num(foot_length_m)}}},
+            {"foot_length_m", num(foot_length_m)},
+            {"foot_toe_spring_m", num(foot_toe_spring_m)},
+            {"foot_dorsiflexion_rad", foot_dorsiflexion_rad}}},
           {"gains", {{"kp", kp_Nm_rad}, {"kd", kd_Nms_rad}, {"kf", kf_Nms_rad}}},
           {"train_cadences_spm", train_cadences_spm}};
 }
@@ -209,6 +222,10 @@ json Service::Parameters() const {
                             "I3 about the centre of mass; null: 0.0238 (l3 / 0.501 m)^2 (Table I's proportion)"));
   params.push_back(auto_num("prosthesis.foot_length_m", 0.258, "m", lim.foot_length_m, 0.005,
                             "heel end to toe end of the prosthetic foot; null: the subject's foot (de Leva)"));
+  params.push_back(auto_num("prosthesis.foot_toe_spring_m", 0.015, "m", lim.foot_toe_spring_m, 0.001,
+                            "toe end above the flat sole (the forefoot rises from the ball); null: 5.8 % of the foot length"));
+  params.push_back(num("prosthesis.foot_dorsiflexion_rad", "prosthesis", d.foot_dorsiflexion_rad, "rad", lim.foot_dorsiflexion_rad[0],
+                       lim.foot_dorsiflexion_rad[1], 0.01, "foot alignment, the sole turned toe-up (0: perpendicular to the shank)"));
   auto gain = [&](const char* name, double def, const char* unit, std::array<double, 2> range, double slider_max,
                   double step, const char* desc) {
     json q = num(name, "gains", def, unit, range[0], range[1], step, desc);
@@ -225,9 +242,7 @@ json Service::Parameters() const {
                     {"unit", "steps/min"}, {"min", cad_min}, {"max", cad_max}, {"max_items", 13},
                     {"description", "cadence classes the adaptive map of Eq. (16) is fitted on; empty: every cadence"}});
   return {{"parameters", params},
-          {"sweepable", {"cadence_spm", "prosthesis.mass_kg", "prosthesis.com_from_knee_m", "prosthesis.inertia_kgm2",
-                         "prosthesis.length_m", "prosthesis.foot_length_m", "gains.kp", "gains.kd", "gains.kf", "controller",
-                         "condition", "subject", "engine"}},
+          {"sweepable", SweepableParameters()},
           {"summary_keys", SummaryKeys()}};
 }
 
@@ -247,7 +262,8 @@ SimRequest Service::ParseRequest(const json& body) const {
   r.engine = rq::Choice(body, "", "engine", r.engine, {"simbody", "closed_form"});
   if (auto it = body.find("prosthesis"); it != body.end() && !it->is_null()) {
     rq::RequireObject(*it, "prosthesis");
-    rq::CheckFields(*it, "prosthesis", {"mass_kg", "com_from_knee_m", "inertia_kgm2", "length_m", "foot_length_m"});
+    rq::CheckFields(*it, "prosthesis", {"mass_kg", "com_from_knee_m", "inertia_kgm2", "length_m", "foot_length_m",
+                                        "foot_toe_spring_m", "foot_dorsiflexion_rad"});
     // Absent keeps the default; null asks for the subject's value.
     auto field = [&](const char* key, double current, const std::array<double, 2>& range, const char* unit) {
       const auto f = it->find(key);
@@ -259,6 +275,9 @@ SimRequest Service::ParseRequest(const json& body) const {
     r.com_from_knee_m = field("com_from_knee_m", r.com_from_knee_m, lim.com_m, "m");
     r.inertia_kgm2 = field("inertia_kgm2", r.inertia_kgm2, lim.inertia_kgm2, "kg m^2");
     r.foot_length_m = field("foot_length_m", r.foot_length_m, lim.foot_length_m, "m");
+    r.foot_toe_spring_m = field("foot_toe_spring_m", r.foot_toe_spring_m, lim.foot_toe_spring_m, "m");
+    r.foot_dorsiflexion_rad = rq::Number(*it, "prosthesis", "foot_dorsiflexion_rad", r.foot_dorsiflexion_rad,
+                                         lim.foot_dorsiflexion_rad[0], lim.foot_dorsiflexion_rad[1], "rad");
     const double l3 = std::isnan(r.length_m) ? ProsthesisParams{}.length_m : r.length_m;
     if (!std::isnan(r.com_from_knee_m) && r.com_from_knee_m > l3 && !std::isnan(r.length_m))
       throw ApiError(400, "out_of_range", "prosthesis.com_from_knee_m",
@@ -377,9 +396,7 @@ json Service::Sweep(const json& body) {
   rq::CheckFields(body, "", {"parameter", "values", "base"});
   const auto pit = body.find("parameter");
   if (pit == body.end() || pit->is_null()) throw ApiError(400, "missing_field", "parameter", "the parameter to sweep is required");
-  static const std::vector<std::string> kSweepable = {
-      "cadence_spm", "prosthesis.mass_kg", "prosthesis.com_from_knee_m", "prosthesis.inertia_kgm2", "prosthesis.length_m",
-      "prosthesis.foot_length_m", "gains.kp", "gains.kd", "gains.kf", "controller", "condition", "subject", "engine"};
+  const std::vector<std::string>& kSweepable = SweepableParameters();
   const std::string param = rq::Choice(body, "", "parameter", "", kSweepable);
   const auto vit = body.find("values");
   if (vit == body.end() || !vit->is_array())

@@ -47,6 +47,8 @@ struct SimRequest {
   double com_from_knee_m = kNaN;      // lg3
   double inertia_kgm2 = kNaN;         // I3 about the centre of mass
   double foot_length_m = kNaN;        // heel end to toe end of the sole
+  double foot_toe_spring_m = kNaN;    // toe end above the flat sole
+  double foot_dorsiflexion_rad = 0.0; // alignment: the sole turned toe-up
   double kp_Nm_rad = 0, kd_Nms_rad = 0, kf_Nms_rad = 0;  // Eqs. (20), (21)
   std::vector<double> train_cadences_spm;  // cadence classes of the adaptive map's fit
   nlohmann::json ToJson() const;      // same shape as the request body (null: subject default)

@@ -24,6 +24,8 @@ struct Limits {
   std::array<double, 2> com_m{0.001, 1.2};  // and at most length_m
   std::array<double, 2> inertia_kgm2{0.0, 5.0};
   std::array<double, 2> foot_length_m{0.1, 0.4};
+  std::array<double, 2> foot_toe_spring_m{0.0, 0.03};
+  std::array<double, 2> foot_dorsiflexion_rad{-0.3, 0.3};
   std::array<double, 2> kp{0.0, 2000.0};
   std::array<double, 2> kd{0.0, 200.0};
   std::array<double, 2> kf{0.0, 2000.0};

@@ -58,6 +58,8 @@ ProsthesisSettings Settings(const SimRequest& r) {
   s.com_from_knee_m = r.com_from_knee_m;
   s.inertia_kgm2 = r.inertia_kgm2;
   s.foot_length_m = r.foot_length_m;
+  s.foot_toe_spring_m = r.foot_toe_spring_m;
+  s.foot_dorsiflexion_rad = r.foot_dorsiflexion_rad;
   return s;
 }
 
@@ -121,6 +123,8 @@ Gains DefaultGains() {
 Limits ParameterLimits() {
   Limits l;
   l.foot_length_m = {0.05, 0.5};  // FootGeometry::Validate
+  l.foot_toe_spring_m = {0.0, 0.03};        // and at most half the foot height (FootGeometry::Validate)
+  l.foot_dorsiflexion_rad = {-0.3, 0.3};
   l.kp = {0.0, 1e4};              // KneeGains::Validate
   l.kd = {0.0, 1e3};
   l.kf = {0.0, 1e3};
@@ -137,7 +141,8 @@ std::string SimulationBackend() { return "physics RunSwing (Simbody model, or Eq
 
 std::shared_ptr<const Service::Prepared> Service::Prepare(const ProcessedTrial& t, int swing_index, const SimRequest& r) {
   const std::string key = t.trial.id + "#" + std::to_string(swing_index) + "|" + Exact(r.mass_kg) + "|" + Exact(r.length_m) +
-                          "|" + Exact(r.com_from_knee_m) + "|" + Exact(r.inertia_kgm2) + "|" + Exact(r.foot_length_m);
+                          "|" + Exact(r.com_from_knee_m) + "|" + Exact(r.inertia_kgm2) + "|" + Exact(r.foot_length_m) + "|" +
+                          Exact(r.foot_toe_spring_m) + "|" + Exact(r.foot_dorsiflexion_rad);
   return prepared_->Get(key, [&] {
     PrepareOptions po;
     po.prosthesis = Settings(r);

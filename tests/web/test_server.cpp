@@ -60,7 +60,8 @@ TEST(WebServer, ParametersHaveDefaultUnitRangeAndDescription) {
   }
   for (const char* n : {"condition", "cadence_spm", "subject", "trial", "controller", "prosthesis.mass_kg",
                         "prosthesis.com_from_knee_m", "prosthesis.inertia_kgm2", "prosthesis.length_m",
-                        "prosthesis.foot_length_m", "gains.kp", "gains.kd", "gains.kf", "train_cadences_spm"})
+                        "prosthesis.foot_length_m", "prosthesis.foot_toe_spring_m", "prosthesis.foot_dorsiflexion_rad",
+                        "gains.kp", "gains.kd", "gains.kf", "train_cadences_spm"})
     EXPECT_TRUE(names.count(n)) << n;
   // Table I defaults.
   for (const auto& q : p["parameters"]) {
@@ -360,6 +361,31 @@ TEST(WebServer, SweepGivesSummaryPerValue) {
                    400, "unknown_field", "base.x");
   EXPECT_API_ERROR(c->Post("/api/sweep", json{{"parameter", "gains.kp"}, {"values", {1}}, {"extra", 1}}.dump(), kJson), 400,
                    "unknown_field", "extra");
+}
+
+// Foot alignment as a what-if: turning the sole toe-up raises the forefoot in mid-swing by about
+// the turn times the ball's distance from the shank axis (0.725 L - 0.23 L of a ~0.25 m foot, 0.12 m).
+TEST(WebServer, FootAlignmentSweepRaisesTheToe) {
+  TestServer s;
+  auto c = s.Client();
+  const json body = {{"parameter", "prosthesis.foot_dorsiflexion_rad"}, {"values", {0.0, 0.1}}, {"base", {{"subject", "S1"}}}};
+  auto r = c->Post("/api/sweep", body.dump(), kJson);
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+  const json j = Json(r);
+  EXPECT_EQ(j["unit"], "rad");
+  const double t0 = j["results"][0]["summary"]["min_toe_clearance_m"].get<double>();
+  const double t1 = j["results"][1]["summary"]["min_toe_clearance_m"].get<double>();
+  EXPECT_GT(t1 - t0, 0.1 * 0.08);
+  EXPECT_LT(t1 - t0, 0.1 * 0.2);
+  // A flat block (no toe spring) clears less than the default foot.
+  auto flat = c->Post("/api/simulate", json{{"subject", "S1"}, {"prosthesis", {{"foot_toe_spring_m", 0.0}}}}.dump(), kJson);
+  ASSERT_EQ(flat->status, 200) << flat->body;
+  EXPECT_LT(Json(flat)["summary"]["min_toe_clearance_m"].get<double>(), t0);
+  EXPECT_API_ERROR(Simulate(*c, {{"prosthesis", {{"foot_dorsiflexion_rad", 0.5}}}}), 400, "out_of_range",
+                   "prosthesis.foot_dorsiflexion_rad");
+  EXPECT_API_ERROR(Simulate(*c, {{"prosthesis", {{"foot_toe_spring_m", -0.01}}}}), 400, "out_of_range",
+                   "prosthesis.foot_toe_spring_m");
 }
 
 TEST(WebServer, UploadedRecordingAppearsInTrials) {
