@@ -132,13 +132,14 @@ void Finish(const SwingInputs& in, const KneeTarget& target, const SimulationSet
     const double a = std::abs(se.knee_torque_Nm[i]);
     su.peak_knee_torque_Nm = std::isnan(su.peak_knee_torque_Nm) ? a : std::max(su.peak_knee_torque_Nm, a);
   }
-  // First contact after the foot has cleared the floor (at toe-off it is still on it).
+  // First contact after the foot has cleared the floor (at toe-off it is still on it); a foot that
+  // has not cleared it by mid-swing (t1) is dragging, a contact from t1 on.
   bool cleared = false;
   for (size_t i = 0; i < n; ++i) {
     const double d = se.foot_clearance_m[i];
     if (!cleared) {
       cleared = d > 0;
-      continue;
+      if (cleared || se.t_s[i] < in.t1_s || i == 0) continue;
     }
     if (d <= 0) {
       FloorContact& fc = su.floor_contact;

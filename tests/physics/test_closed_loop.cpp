@@ -129,6 +129,12 @@ TEST_F(BuiltinLibrary, FloorContactsHaveKindAndDepth) {
     ++checked;
   }
   EXPECT_GT(checked, 0);
+  // A foot below the floor in mid-swing is always a contact, also one that never left the floor.
+  for (const ConditionResult* c : {&result_->steady, &result_->termination, &result_->initiation})
+    for (const ConditionRun& run : c->runs)
+      if (run.status == RunStatus::kOk && run.summary.min_foot_clearance_m < -1e-4) {
+        EXPECT_TRUE(run.summary.floor_contact.occurred) << run.trial << " " << ToString(run.controller);
+      }
   // One run in full: the depth is the deepest foot clearance of the contact episode.
   const ProcessedTrial* t = lib_->Find("S1_steady_100_t1");
   ASSERT_NE(t, nullptr);
