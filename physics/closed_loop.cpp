@@ -102,6 +102,8 @@ void Finish(const SwingInputs& in, const KneeTarget& target, const SimulationSet
     se.ankle_y_m.push_back(c.ankle.y());
     se.heel_x_m.push_back(c.heel.x());
     se.heel_y_m.push_back(c.heel.y());
+    se.ball_x_m.push_back(c.ball.x());
+    se.ball_y_m.push_back(c.ball.y());
     se.toe_x_m.push_back(c.toe.x());
     se.toe_y_m.push_back(c.toe.y());
     se.trunk_x_m.push_back(c.trunk_top.x());
@@ -216,6 +218,8 @@ std::vector<std::pair<const char*, const std::vector<double>*>> SeriesColumns(co
           {"ankle_y_m", &s.ankle_y_m},
           {"heel_x_m", &s.heel_x_m},
           {"heel_y_m", &s.heel_y_m},
+          {"ball_x_m", &s.ball_x_m},
+          {"ball_y_m", &s.ball_y_m},
           {"toe_x_m", &s.toe_x_m},
           {"toe_y_m", &s.toe_y_m},
           {"trunk_x_m", &s.trunk_x_m},

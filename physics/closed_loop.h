@@ -66,7 +66,7 @@ struct SwingSeries {
   std::vector<double> locked;                        // 1 once locked
   std::vector<double> heel_clearance_m, toe_clearance_m, foot_clearance_m;
   std::vector<double> contact_x_m, contact_y_m, hip_x_m, hip_y_m, knee_x_m, knee_y_m, ankle_x_m, ankle_y_m;
-  std::vector<double> heel_x_m, heel_y_m, toe_x_m, toe_y_m, trunk_x_m, trunk_y_m;
+  std::vector<double> heel_x_m, heel_y_m, ball_x_m, ball_y_m, toe_x_m, toe_y_m, trunk_x_m, trunk_y_m;
   std::vector<double> heel_marker_y_m;               // the model's heel marker (where the trial's marker sits)
   std::vector<double> recorded_heel_y_m, recorded_toe_y_m;  // the recording (NaN without markers)
   size_t size() const { return t_s.size(); }

@@ -15,6 +15,7 @@ Pose Lerp(const Pose& a, const Pose& b, double u) {
   p.knee = Lerp(a.knee, b.knee, u);
   p.ankle = Lerp(a.ankle, b.ankle, u);
   p.heel = Lerp(a.heel, b.heel, u);
+  p.ball = Lerp(a.ball, b.ball, u);
   p.toe = Lerp(a.toe, b.toe, u);
   p.trunk_top = Lerp(a.trunk_top, b.trunk_top, u);
   return p;

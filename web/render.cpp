@@ -274,8 +274,10 @@ const Image& FrameRenderer::Render(const FrameScene& sc, int w, int h) {
   // Prosthetic side: thigh (link 2), shank (link 3), foot, then the joints.
   Capsule(P(q.hip), P(q.knee), 0.055 * s, Palette::kThigh);
   Capsule(P(q.knee), P(q.ankle), 0.028 * s, Palette::kShank);
-  Triangle(P(q.ankle), P(q.heel), P(q.toe), Palette::kFoot, Shade(0.3), 0.62f, 0.72f);
-  Capsule(P(q.heel), P(q.toe), 0.014 * s, Palette::kFoot);
+  Triangle(P(q.ankle), P(q.heel), P(q.ball), Palette::kFoot, Shade(0.3), 0.62f, 0.72f);
+  Triangle(P(q.ankle), P(q.ball), P(q.toe), Palette::kFoot, Shade(0.3), 0.62f, 0.72f);
+  Capsule(P(q.heel), P(q.ball), 0.014 * s, Palette::kFoot);
+  Capsule(P(q.ball), P(q.toe), 0.014 * s, Palette::kFoot);
   Disc(P(q.knee), 0.022 * s, ToRgb(kJoint));
   Disc(P(q.hip), 0.02 * s, ToRgb(kJoint));
 

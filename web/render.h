@@ -22,7 +22,8 @@ struct Pose {
   Eigen::Vector2d knee{0, 0};          // end of link 2, prosthetic knee
   Eigen::Vector2d ankle{0, 0};         // end of link 3, prosthetic ankle
   Eigen::Vector2d heel{0, 0};          // prosthetic heel
-  Eigen::Vector2d toe{0, 0};           // prosthetic toe
+  Eigen::Vector2d ball{0, 0};          // prosthetic ball of the foot (where the flat sole ends)
+  Eigen::Vector2d toe{0, 0};           // prosthetic toe end (raised by the toe spring)
   Eigen::Vector2d trunk_top{0, 0};     // top of link 0 (trunk + arms)
 };
 

@@ -82,6 +82,7 @@ RunFrames MakeFrames(const SwingRun& run, const SwingInputs& in, const std::stri
     p.knee = {s.knee_x_m[i], s.knee_y_m[i]};
     p.ankle = {s.ankle_x_m[i], s.ankle_y_m[i]};
     p.heel = {s.heel_x_m[i], s.heel_y_m[i]};
+    p.ball = {s.ball_x_m[i], s.ball_y_m[i]};
     p.toe = {s.toe_x_m[i], s.toe_y_m[i]};
     p.trunk_top = {s.trunk_x_m[i], s.trunk_y_m[i]};
     f.t_s.push_back(s.t_s[i]);
@@ -91,8 +92,10 @@ RunFrames MakeFrames(const SwingRun& run, const SwingInputs& in, const std::stri
     // The lowest foot point in mid-swing (t1 -> t2), where the summary's foot clearance is taken.
     if (s.t_s[i] >= in.t1_s && s.t_s[i] <= in.t2_s && std::isfinite(s.foot_clearance_m[i]) && s.foot_clearance_m[i] < best) {
       best = s.foot_clearance_m[i];
-      const bool heel_lower = p.heel.y() <= p.toe.y();
-      f.clearance_point_m = {heel_lower ? p.heel.x() : p.toe.x(), s.foot_clearance_m[i]};
+      const Eigen::Vector2d* low = &p.heel;  // the sole's lowest point: heel, ball or toe end
+      for (const Eigen::Vector2d* q : {&p.ball, &p.toe})
+        if (q->y() < low->y()) low = q;
+      f.clearance_point_m = {low->x(), s.foot_clearance_m[i]};
     }
   }
   f.has_clearance = best < 1e8;

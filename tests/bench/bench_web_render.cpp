@@ -18,6 +18,7 @@ FrameScene Scene() {
   p.knee = {0.05, 0.52};
   p.ankle = {-0.25, 0.18};
   p.heel = {-0.30, 0.14};
+  p.ball = {-0.126, 0.082};
   p.toe = {-0.06, 0.06};
   for (int i = 0; i <= 48; ++i) {
     const double u = i / 48.0;

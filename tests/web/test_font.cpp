@@ -65,6 +65,7 @@ FrameScene EmptyScene() {
   sc.pose.knee = {0.3, 0.55};
   sc.pose.ankle = {0.2, 0.12};
   sc.pose.heel = {0.15, 0.06};
+  sc.pose.ball = {0.32, 0.053};
   sc.pose.toe = {0.38, 0.05};
   sc.view = {-0.5, 1.0, -0.08, 1.5};
   return sc;

@@ -29,6 +29,7 @@ Pose KnownPose() {
   p.knee = {0.40, 0.60};   // thigh forward
   p.ankle = {0.28, 0.14};  // shank back down
   p.heel = {0.22, 0.08};
+  p.ball = {0.395, 0.058};  // 72.5 % of the way along the sole
   p.toe = {0.46, 0.05};
   return p;
 }
