@@ -16,9 +16,12 @@
 // the prescribed mobilities) and reused for every run; see ThreadSwingModel.
 //
 // The knee is driven by tau of Eq. (21) plus the damping f_damp of Eq. (20), and locked
-// mechanically when it reaches full extension (a TriggeredEventHandler on q3 - lock_angle; while
-// locked tau = 0 and the lock carries the load). Simbody's knee acceleration equals
-// CalcModelKneeAcceleration, i.e. Eq. (19) (with the rocker's rolling term, zero for R = 0).
+// mechanically when it reaches full extension (MobilizedBody::lockAt at the time the integrator
+// finds q3 = lock_angle; while locked tau = 0 and the lock carries the load). Simbody's knee
+// acceleration equals CalcModelKneeAcceleration, i.e. Eq. (19) (with the rocker's rolling term,
+// zero for R = 0). The integrator (swing_model.cpp) advances the free knee and the actuator's work
+// with one realization of the System per right-hand side; it steps on the inputs' frame grid
+// (Adams-Bashforth-Moulton where the inputs are smooth, Dormand-Prince near full extension).
 #pragma once
 
 #include <memory>
@@ -51,7 +54,7 @@ struct SimulationSettings {
   KneeGains gains;
   double lock_angle_rad = kTwoPi;  // the knee locks on reaching this angle (full extension); allowed [5.5, 7]
   bool lock = true;                // false: no mechanical lock
-  double accuracy = 1e-3;          // integrator accuracy (the knee's local error, rad and rad/s); allowed [1e-10, 1e-1]
+  double accuracy = 1e-3;          // integrator accuracy: the knee's local error per step, rad and rad/s, relative to 1 + |value|; allowed [1e-10, 1e-1]
   void Validate() const;           // throws InputError naming the field
 };
 
@@ -76,6 +79,7 @@ struct SimTrace {
   double positive_work_J = 0;    // integral of max(tau q3_dot, 0) dt (actuator only)
   double negative_work_J = 0;    // integral of min(tau q3_dot, 0) dt (<= 0)
   long num_steps = 0;            // integrator steps taken
+  long num_evaluations = 0;      // right-hand sides evaluated (Simbody: realizations to Acceleration)
   bool completed = false;        // false: see failure
   std::string failure;           // why the run stopped early (divergence, integrator failure)
 };

@@ -3,7 +3,9 @@
 //
 // Before the Google Benchmark cases, main() prints a side-by-side table of medians over many runs:
 // the integration alone (SwingModel::Simulate vs IntegrateClosedForm) and the whole run (RunSwing:
-// integration, targets, Bullet distances, summary) for each engine.
+// integration, targets, Bullet distances, summary) for each engine, with the number of Simbody
+// right-hand sides (realizations of the System to Acceleration) and the integration time per one.
+// The Simbody system is built once (ThreadSwingModel) and reused by every run.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -71,6 +73,8 @@ void PrintSideBySide() {
   std::printf("  %-34s %12s %12s %8s\n", "median over 200 runs", "Simbody", "closed form", "ratio");
   std::printf("  %-34s %9.1f us %9.1f us %7.1fx   (%ld vs %ld steps)\n", "integration only", t_sb, t_cf, t_sb / t_cf, sb.num_steps,
               cf.num_steps);
+  std::printf("  %-34s %12ld\n", "right-hand sides (realizations)", sb.num_evaluations);
+  std::printf("  %-34s %9.1f us\n", "integration / right-hand side", t_sb / static_cast<double>(sb.num_evaluations));
   std::printf("  %-34s %9.1f us %9.1f us %7.1fx\n", "whole run (RunSwing, Bullet, summary)", r_sb, r_cf, r_sb / r_cf);
   std::printf("  largest |q3 Simbody - q3 closed form| at the outputs: %.2e rad\n\n", diff);
 }
