@@ -267,47 +267,43 @@ SimTrace IntegrateClosedForm(const SwingInputs& in, const KneeTarget& target, co
     dx[2] = std::max(pw, 0.0);
     dx[3] = std::min(pw, 0.0);
   };
+  // Dormand-Prince 5(4) with dense output, its steps ending on the output times: those are the
+  // trial's frames, the knots of the inputs' quintic interpolants, where the right-hand side's time
+  // derivative jumps (q1'', q2'' are only C0 there), and a step across a knot loses its order.
   auto stepper = odeint::make_dense_output(st.accuracy, st.accuracy, odeint::runge_kutta_dopri5<X>());
   X x{q3, q3d, 0, 0};
-  stepper.initialize(x, in.toe_off_s, 1e-3);
   auto push = [&](double t, const X& s, bool locked) {
     tr.t_s.push_back(t), tr.q3_rad.push_back(s[0]), tr.q3_dot_rad_s.push_back(s[1]), tr.locked.push_back(locked ? 1 : 0);
   };
   push(out[0], x, false);
-  size_t next = 1;
   bool locked = false;
   X last = x;
-  while (next < out.size()) {
-    if (!locked) {
+  double dt = 1e-3;
+  for (size_t next = 1; next < out.size(); ++next) {
+    if (locked) {
+      push(out[next], last, true);
+      continue;
+    }
+    const double t_goal = out[next];
+    const double t_from = out[next - 1];
+    stepper.initialize(last, t_from, std::min(dt, t_goal - t_from));
+    while (!locked && stepper.current_time() < t_goal - 1e-12 * (1 + std::abs(t_goal))) {
       const auto span = stepper.do_step(rhs);
       ++tr.num_steps;
-      X xb = stepper.current_state();
-      double t_end = span.second;
+      dt = stepper.current_time_step();
+      const X xb = stepper.current_state();
       if (st.lock && xb[0] >= st.lock_angle_rad) {
         // Locate the lock by bisection on the dense output.
-        double a = span.first, b = span.second;
+        double lo = span.first, hi = span.second;
         X xa;
         for (int it = 0; it < 60; ++it) {
-          const double c = 0.5 * (a + b);
+          const double c = 0.5 * (lo + hi);
           stepper.calc_state(c, xa);
-          (xa[0] >= st.lock_angle_rad ? b : a) = c;
+          (xa[0] >= st.lock_angle_rad ? hi : lo) = c;
         }
-        tr.locked_at_s = b;
-        t_end = b;
+        tr.locked_at_s = hi;
         locked = true;
-      }
-      while (next < out.size() && out[next] <= t_end) {
-        X s;
-        stepper.calc_state(out[next], s);
-        if (!(std::isfinite(s[0]) && std::isfinite(s[1]) && s[0] > 1.0 && s[0] < 10.0 && std::abs(s[1]) < 500.0)) {
-          tr.failure = "the knee diverged at t = " + FormatNumber(out[next]) + " s";
-          return tr;
-        }
-        push(out[next], s, false);
-        ++next;
-      }
-      if (locked) {
-        stepper.calc_state(t_end, last);
+        stepper.calc_state(hi, last);
         last[0] = st.lock_angle_rad;
         last[1] = 0;
       } else {
@@ -317,10 +313,17 @@ SimTrace IntegrateClosedForm(const SwingInputs& in, const KneeTarget& target, co
         tr.failure = "the closed-form integration stalled at t = " + FormatNumber(span.second) + " s";
         return tr;
       }
-    } else {
-      push(out[next], last, true);
-      ++next;
+      // The next step ends on the output time at the latest.
+      const double left = t_goal - stepper.current_time();
+      if (!locked && left > 1e-12 * (1 + std::abs(t_goal)) && stepper.current_time_step() > left)
+        stepper.initialize(last, stepper.current_time(), left);
     }
+    const X& s = last;  // at t_goal, or at the lock when it came first
+    if (!(std::isfinite(s[0]) && std::isfinite(s[1]) && s[0] > 1.0 && s[0] < 10.0 && std::abs(s[1]) < 500.0)) {
+      tr.failure = "the knee diverged at t = " + FormatNumber(t_goal) + " s";
+      return tr;
+    }
+    push(t_goal, s, locked && tr.locked_at_s < t_goal);
   }
   tr.positive_work_J = last[2];
   tr.negative_work_J = last[3];
