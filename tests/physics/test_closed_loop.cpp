@@ -161,6 +161,34 @@ TEST_F(BuiltinLibrary, FloorContactsHaveKindAndDepth) {
   EXPECT_NEAR(r.summary.max_desired_knee_flexion_rad, kTwoPi - min_q3d, 1e-12);
 }
 
+// The two engines at the default accuracy (1e-3 local error per step) agree on the library's swings:
+// both step on the inputs' frame grid (measured: 6.2 mrad at worst over 78 swings, lock times 0.12 ms
+// apart; before the closed form's steps ended on the knots it was 39 mrad off a 1e-10 reference).
+TEST_F(BuiltinLibrary, EnginesAgreeAtTheDefaultAccuracy) {
+  const FittedMaps maps = FitMapsOnLibrary(*lib_, ProsthesisParams{});
+  ControllerSpec c;
+  c.kind = ControllerKind::kAdaptive;
+  c.adaptive = maps.adaptive;
+  double worst_q3 = 0, worst_lock = 0;
+  int runs = 0;
+  for (const ProcessedTrial& t : lib_->trials) {
+    if (t.trial.condition != Condition::kSteady || t.trial.id.find("_t1") == std::string::npos || t.swings.empty()) continue;
+    const SwingInputs in = PrepareSwing(t, 0, PrepareOptions{});
+    const SwingRun a = RunSwing(in, c, SimulationSettings{}, Engine::kSimbody);
+    const SwingRun b = RunSwing(in, c, SimulationSettings{}, Engine::kClosedForm);
+    ASSERT_TRUE(a.ok() && b.ok()) << t.trial.id;
+    ASSERT_EQ(a.series.size(), b.series.size());
+    for (size_t k = 0; k < a.series.size(); ++k) worst_q3 = std::max(worst_q3, std::abs(a.series.q3_rad[k] - b.series.q3_rad[k]));
+    ASSERT_EQ(std::isfinite(a.summary.locked_at_s), std::isfinite(b.summary.locked_at_s)) << t.trial.id;
+    if (std::isfinite(a.summary.locked_at_s)) worst_lock = std::max(worst_lock, std::abs(a.summary.locked_at_s - b.summary.locked_at_s));
+    ++runs;
+  }
+  std::printf("%d swings: largest |q3 Simbody - closed form| %.2e rad, lock times %.2e s apart\n", runs, worst_q3, worst_lock);
+  ASSERT_GT(runs, 50);
+  EXPECT_LT(worst_q3, 1e-2);
+  EXPECT_LT(worst_lock, 1e-3);
+}
+
 TEST_F(BuiltinLibrary, EveryControllerRunsOnSteadyWalking) {
   for (ControllerKind k : {ControllerKind::kFixed, ControllerKind::kReplay, ControllerKind::kTimed}) {
     const ConditionStats& s = Stats(result_->steady, k, 100.0);
