@@ -3,5 +3,5 @@
 file(GLOB KNEESIM_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(kneesim_core STATIC ${KNEESIM_CORE_SOURCES})
 target_include_directories(kneesim_core PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(kneesim_core PUBLIC Eigen3::Eigen Boost::headers nlohmann_json::nlohmann_json)
+target_link_libraries(kneesim_core PUBLIC Eigen3::Eigen Boost::headers nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_definitions(kneesim_core PUBLIC KNEESIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -3,11 +3,15 @@
 #include "core/json_util.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <exception>
 #include <map>
+#include <mutex>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include "core/error.h"
 
@@ -157,9 +161,14 @@ AnalysisResult CalcAnalysis(const TrialLibrary& lib, const AnalysisOptions& opt,
   if (r.options.data_source.empty()) r.options.data_source = lib.source.empty() ? "unnamed trials" : lib.source;
   r.num_trials = static_cast<int>(lib.trials.size());
 
-  // 1. Inertial motion of every swing.
-  int done = 0;
-  for (const ProcessedTrial& t : lib.trials) {
+  // 1. Inertial motion of every swing: the trials on as many threads as the machine has (each
+  // trial's swings are independent), merged in the library's order so the result does not depend on
+  // the thread count.
+  const size_t nt = lib.trials.size();
+  std::vector<std::vector<SwingAnalysis>> per_trial(nt);
+  std::vector<std::vector<SkippedSwing>> skipped_per_trial(nt);
+  auto analyse_trial = [&](size_t k) {
+    const ProcessedTrial& t = lib.trials[k];
     for (int i = 0; i < static_cast<int>(t.swings.size()); ++i) {
       try {
         const SwingReference ref = MakeSwingReference(t, i);
@@ -174,13 +183,43 @@ AnalysisResult CalcAnalysis(const TrialLibrary& lib, const AnalysisOptions& opt,
         a.samples.condition = a.condition;
         a.samples.cadence_spm = a.cadence_spm;
         a.samples.cadence_class_spm = a.cadence_class_spm;
-        r.swings.push_back(std::move(a));
+        per_trial[k].push_back(std::move(a));
       } catch (const InputError& e) {
-        r.skipped.push_back({t.trial.id, i, e.what()});
+        skipped_per_trial[k].push_back({t.trial.id, i, e.what()});
       }
     }
-    if (t.swings.empty()) r.skipped.push_back({t.trial.id, -1, "the trial has no prosthetic-side swing"});
-    if (progress) progress(++done, r.num_trials);
+    if (t.swings.empty()) skipped_per_trial[k].push_back({t.trial.id, -1, "the trial has no prosthetic-side swing"});
+  };
+  {
+    std::atomic<size_t> next{0};
+    std::mutex progress_mu;
+    int done = 0;
+    std::exception_ptr failure;
+    auto worker = [&] {
+      for (size_t k = next++; k < nt; k = next++) {
+        try {
+          analyse_trial(k);
+        } catch (...) {  // anything but an InputError of one swing: stop and rethrow on the caller
+          std::lock_guard<std::mutex> lock(progress_mu);
+          if (!failure) failure = std::current_exception();
+          next = nt;
+          return;
+        }
+        std::lock_guard<std::mutex> lock(progress_mu);
+        ++done;
+        if (progress) progress(done, r.num_trials);
+      }
+    };
+    const size_t threads = std::clamp<size_t>(std::thread::hardware_concurrency(), 1, std::min<size_t>(8, std::max<size_t>(nt, 1)));
+    std::vector<std::thread> pool;
+    for (size_t i = 1; i < threads; ++i) pool.emplace_back(worker);
+    worker();
+    for (auto& th : pool) th.join();
+    if (failure) std::rethrow_exception(failure);
+  }
+  for (size_t k = 0; k < nt; ++k) {
+    for (auto& a : per_trial[k]) r.swings.push_back(std::move(a));
+    for (auto& sk : skipped_per_trial[k]) r.skipped.push_back(std::move(sk));
   }
   if (r.swings.empty())
     throw InputError("data", "no swing of the " + std::to_string(r.num_trials) + " trial(s) can be analysed" +
