@@ -545,6 +545,17 @@ struct Plan {
   double trunk_lean_rad = 0;         // forward lean of the trunk markers
 };
 
+// A walking contact of the plan: heel contact at t_hc, foot flat a foot_flat_fraction of the stride
+// later, toe-off at t_to, followed by a swing on curve set `curves`.
+Contact WalkContact(const Plan& plan, double t_hc, double t_to, int curves) {
+  Contact c;
+  c.t_hc = t_hc;
+  c.t_ff = t_hc + plan.foot_flat_fraction * plan.stride_s;
+  c.t_to = t_to;
+  c.curves = curves;
+  return c;
+}
+
 // Curves for this walking speed in the trial's style.
 GaitCurves MakeCurves(const Plan& plan, double speed_m_s) {
   const double s = std::clamp(NormativeStanceFraction(speed_m_s) + plan.stance_offset, 0.54, 0.70);
@@ -866,14 +877,7 @@ void PlanSteady(Plan* plan, const TrialDraw& d) {
   for (int leg = 0; leg < 2; ++leg) {
     LegPlan& lp = plan->legs[leg];
     const double first = t_r0 + (leg == 0 ? -2.0 : -1.5) * T;
-    for (double t = first; t < plan->duration_s + 2 * T; t += T) {
-      Contact c;
-      c.t_hc = t;
-      c.t_ff = t + plan->foot_flat_fraction * T;
-      c.t_to = t + s * T;
-      c.curves = g0;
-      lp.contacts.push_back(c);
-    }
+    for (double t = first; t < plan->duration_s + 2 * T; t += T) lp.contacts.push_back(WalkContact(*plan, t, t + s * T, g0));
     for (size_t k = 0; k + 1 < lp.contacts.size(); ++k) {
       SwingPlan w;
       w.t_to = lp.contacts[k].t_to;
@@ -933,14 +937,7 @@ void PlanInitiation(Plan* plan, const TrialDraw& d, Rng* rng) {
     std::vector<std::pair<double, double>> steps;  // heel contact, toe-off
     if (leg == 0) steps.push_back({hc_r1, to_r2});
     for (double t = leg == 0 ? hc_r2 : hc_l1; t < plan->duration_s + 2 * T; t += T) steps.push_back({t, t + s * T});
-    for (const auto& [hc, to] : steps) {
-      Contact c;
-      c.t_hc = hc;
-      c.t_ff = hc + plan->foot_flat_fraction * T;
-      c.t_to = to;
-      c.curves = g0;
-      lp.contacts.push_back(c);
-    }
+    for (const auto& [hc, to] : steps) lp.contacts.push_back(WalkContact(*plan, hc, to, g0));
   }
   // Curves per swing from the pelvis speed over it (accelerating steps walk slower).
   for (int leg = 0; leg < 2; ++leg) {
@@ -1004,14 +1001,7 @@ void PlanTermination(Plan* plan, const TrialDraw& d, Rng* rng) {
   for (int leg = 0; leg < 2; ++leg) {
     LegPlan& lp = plan->legs[leg];
     const double last = leg == 0 ? t_d : t_l;
-    for (double t = last - 3 * T; t <= last + 1e-9; t += T) {
-      Contact c;
-      c.t_hc = t;
-      c.t_ff = t + plan->foot_flat_fraction * T;
-      c.t_to = t + s * T;
-      c.curves = g0;
-      lp.contacts.push_back(c);
-    }
+    for (double t = last - 3 * T; t <= last + 1e-9; t += T) lp.contacts.push_back(WalkContact(*plan, t, t + s * T, g0));
     if (leg == 0) {
       lp.contacts.back().t_to = to_f;
       Contact f;
