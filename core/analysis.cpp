@@ -3,17 +3,15 @@
 #include "core/json_util.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstdio>
-#include <exception>
 #include <map>
 #include <mutex>
 #include <set>
 #include <sstream>
-#include <thread>
 
 #include "core/error.h"
+#include "core/parallel.h"
 
 namespace kneesim {
 namespace {
@@ -190,33 +188,14 @@ AnalysisResult CalcAnalysis(const TrialLibrary& lib, const AnalysisOptions& opt,
     }
     if (t.swings.empty()) skipped_per_trial[k].push_back({t.trial.id, -1, "the trial has no prosthetic-side swing"});
   };
-  {
-    std::atomic<size_t> next{0};
-    std::mutex progress_mu;
-    int done = 0;
-    std::exception_ptr failure;
-    auto worker = [&] {
-      for (size_t k = next++; k < nt; k = next++) {
-        try {
-          analyse_trial(k);
-        } catch (...) {  // anything but an InputError of one swing: stop and rethrow on the caller
-          std::lock_guard<std::mutex> lock(progress_mu);
-          if (!failure) failure = std::current_exception();
-          next = nt;
-          return;
-        }
-        std::lock_guard<std::mutex> lock(progress_mu);
-        ++done;
-        if (progress) progress(done, r.num_trials);
-      }
-    };
-    const size_t threads = std::clamp<size_t>(std::thread::hardware_concurrency(), 1, std::min<size_t>(8, std::max<size_t>(nt, 1)));
-    std::vector<std::thread> pool;
-    for (size_t i = 1; i < threads; ++i) pool.emplace_back(worker);
-    worker();
-    for (auto& th : pool) th.join();
-    if (failure) std::rethrow_exception(failure);
-  }
+  std::mutex progress_mu;
+  int done = 0;
+  ParallelFor(nt, WorkerCount(0, nt, 8), [&](size_t k) {
+    analyse_trial(k);
+    std::lock_guard<std::mutex> lock(progress_mu);
+    ++done;
+    if (progress) progress(done, r.num_trials);
+  });
   for (size_t k = 0; k < nt; ++k) {
     for (auto& a : per_trial[k]) r.swings.push_back(std::move(a));
     for (auto& sk : skipped_per_trial[k]) r.skipped.push_back(std::move(sk));

@@ -10,10 +10,10 @@
 #include <mutex>
 #include <optional>
 #include <sstream>
-#include <thread>
 
 #include "core/analysis.h"
 #include "core/error.h"
+#include "core/parallel.h"
 #include "physics/run_io.h"
 #include "physics/simulate.h"
 
@@ -246,72 +246,64 @@ ReproduceResult Reproduce(const TrialLibrary& lib, const ReproduceOptions& opt, 
   }
 
   std::mutex mu;
-  std::atomic<size_t> next{0};
   std::atomic<int> done{0};
   const int total = static_cast<int>(jobs.size());
-  auto work = [&]() {
-    for (size_t i = next++; i < jobs.size(); i = next++) {
-      Job& j = jobs[i];
-      const ProcessedTrial& t = *j.trial;
-      std::optional<SwingInputs> in;
-      std::string prep_error;
-      try {
-        in = PrepareSwing(t, j.swing, opt.prepare);
-      } catch (const std::exception& e) {
-        prep_error = e.what();
+  auto work = [&](size_t i) {
+    Job& j = jobs[i];
+    const ProcessedTrial& t = *j.trial;
+    std::optional<SwingInputs> in;
+    std::string prep_error;
+    try {
+      in = PrepareSwing(t, j.swing, opt.prepare);
+    } catch (const std::exception& e) {
+      prep_error = e.what();
+    }
+    for (ControllerKind k : opt.controllers) {
+      ConditionRun cr;
+      cr.trial = t.trial.id;
+      cr.subject = t.trial.subject;
+      cr.swing = j.swing;
+      cr.cadence_spm = j.cadence_spm;
+      cr.controller = k;
+      ControllerSpec spec;
+      spec.kind = k;
+      std::string err = prep_error;
+      if (err.empty()) {
+        if (k == ControllerKind::kAdaptive) spec.adaptive = maps.adaptive;
+        if (k == ControllerKind::kFixed) {
+          if (j.fixed) spec.fixed = *j.fixed;
+          else err = "map: " + j.fixed_note;
+        }
+        if (k == ControllerKind::kTimed) {
+          const auto& tt = templates[t.trial.subject];
+          if (tt) spec.timed = *tt;
+          else err = "controller: no timed template for " + t.trial.subject + ": " + template_errors[t.trial.subject];
+        }
       }
-      for (ControllerKind k : opt.controllers) {
-        ConditionRun cr;
-        cr.trial = t.trial.id;
-        cr.subject = t.trial.subject;
-        cr.swing = j.swing;
-        cr.cadence_spm = j.cadence_spm;
-        cr.controller = k;
-        ControllerSpec spec;
-        spec.kind = k;
-        std::string err = prep_error;
-        if (err.empty()) {
-          if (k == ControllerKind::kAdaptive) spec.adaptive = maps.adaptive;
-          if (k == ControllerKind::kFixed) {
-            if (j.fixed) spec.fixed = *j.fixed;
-            else err = "map: " + j.fixed_note;
-          }
-          if (k == ControllerKind::kTimed) {
-            const auto& tt = templates[t.trial.subject];
-            if (tt) spec.timed = *tt;
-            else err = "controller: no timed template for " + t.trial.subject + ": " + template_errors[t.trial.subject];
-          }
-        }
-        if (!err.empty()) {
-          cr.status = RunStatus::kInvalidInput;
-          cr.message = err;
-          j.runs.push_back(std::move(cr));
-          continue;
-        }
-        SwingRun run = RunSwing(*in, spec, opt.settings);
-        cr.status = run.status;
-        cr.message = run.message;
-        cr.summary = run.summary;
+      if (!err.empty()) {
+        cr.status = RunStatus::kInvalidInput;
+        cr.message = err;
         j.runs.push_back(std::move(cr));
-        auto f = figure_of.find({t.trial.id, static_cast<int>(k)});
-        if (f != figure_of.end()) {
-          std::lock_guard<std::mutex> lock(mu);
-          out.figures[f->second] = std::move(run);
-        }
+        continue;
       }
-      const int d = ++done;
-      if (progress) {
+      SwingRun run = RunSwing(*in, spec, opt.settings);
+      cr.status = run.status;
+      cr.message = run.message;
+      cr.summary = run.summary;
+      j.runs.push_back(std::move(cr));
+      auto f = figure_of.find({t.trial.id, static_cast<int>(k)});
+      if (f != figure_of.end()) {
         std::lock_guard<std::mutex> lock(mu);
-        progress(d, total);
+        out.figures[f->second] = std::move(run);
       }
     }
+    const int d = ++done;
+    if (progress) {
+      std::lock_guard<std::mutex> lock(mu);
+      progress(d, total);
+    }
   };
-  int threads = opt.threads > 0 ? opt.threads : static_cast<int>(std::thread::hardware_concurrency());
-  threads = std::clamp(threads, 1, 16);
-  std::vector<std::thread> pool;
-  for (int i = 1; i < threads; ++i) pool.emplace_back(work);
-  work();
-  for (auto& th : pool) th.join();
+  ParallelFor(jobs.size(), WorkerCount(opt.threads, jobs.size()), work);
   const auto t2 = Clock::now();
   out.seconds_runs = Seconds(t1, t2);
 

@@ -11,10 +11,10 @@
 #include <mutex>
 #include <set>
 #include <sstream>
-#include <thread>
 
 #include "core/analysis.h"
 #include "core/error.h"
+#include "core/parallel.h"
 #include "core/report.h"
 #include "web/api_error.h"
 #include "web/sim_adapter.h"
@@ -439,21 +439,13 @@ json Service::Sweep(const json& body) {
       for (double c : q.train_cadences_spm) key += "," + Exact(c);
       if (seen.insert(key).second) need.push_back(q);
     }
-    std::atomic<size_t> next{0};
-    auto fit_worker = [&] {
-      for (size_t i; (i = next++) < need.size();) {
-        try {
-          GetFit(need[i].FitProsthesis(), need[i].train_cadences_spm);
-        } catch (const std::exception&) {
-          // reported by the run below
-        }
+    ParallelFor(need.size(), WorkerCount(0, need.size(), 2), [&](size_t i) {
+      try {
+        GetFit(need[i].FitProsthesis(), need[i].train_cadences_spm);
+      } catch (const std::exception&) {
+        // reported by the run below
       }
-    };
-    const size_t n_threads = std::min<size_t>(need.size(), std::max(1u, std::min(2u, std::thread::hardware_concurrency())));
-    std::vector<std::thread> pool;
-    for (size_t k = 1; k < n_threads; ++k) pool.emplace_back(fit_worker);
-    fit_worker();
-    for (auto& t : pool) t.join();
+    });
   }
   std::vector<json> results;
   for (size_t i = 0; i < reqs.size(); ++i) {
