@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <limits>
@@ -19,6 +20,10 @@ inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 inline constexpr double kPi = 3.14159265358979323846;
 inline constexpr double kTwoPi = 2.0 * kPi;
 inline constexpr double kGravity_m_s2 = 9.80665;  // standard gravity
+
+// Running extremes that start unset (NaN): the first value sets them.
+inline void KeepMin(double& acc, double v) { acc = std::isnan(acc) ? v : std::min(acc, v); }
+inline void KeepMax(double& acc, double v) { acc = std::isnan(acc) ? v : std::max(acc, v); }
 
 enum class Side { kRight, kLeft };
 inline Side Other(Side s) { return s == Side::kRight ? Side::kLeft : Side::kRight; }

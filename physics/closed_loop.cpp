@@ -118,21 +118,14 @@ void Finish(const SwingInputs& in, const KneeTarget& target, const SimulationSet
   SwingSummary& su = run.summary;
   auto in_mid = [&](double t) { return t >= in.t1_s && t <= in.t2_s; };
   for (size_t i = 0; i < n; ++i) {
-    su.min_heel_clearance_m = std::isnan(su.min_heel_clearance_m) ? se.heel_y_m[i] : std::min(su.min_heel_clearance_m, se.heel_y_m[i]);
+    KeepMin(su.min_heel_clearance_m, se.heel_y_m[i]);
     if (in_mid(se.t_s[i])) {
-      su.min_toe_clearance_m =
-          std::isnan(su.min_toe_clearance_m) ? se.toe_clearance_m[i] : std::min(su.min_toe_clearance_m, se.toe_clearance_m[i]);
-      su.min_foot_clearance_m =
-          std::isnan(su.min_foot_clearance_m) ? se.foot_clearance_m[i] : std::min(su.min_foot_clearance_m, se.foot_clearance_m[i]);
+      KeepMin(su.min_toe_clearance_m, se.toe_clearance_m[i]);
+      KeepMin(su.min_foot_clearance_m, se.foot_clearance_m[i]);
     }
-    su.max_knee_flexion_rad = std::isnan(su.max_knee_flexion_rad) ? 2 * kPi - se.q3_rad[i]
-                                                                   : std::max(su.max_knee_flexion_rad, 2 * kPi - se.q3_rad[i]);
-    if (std::isfinite(se.q3d_rad[i]))
-      su.max_desired_knee_flexion_rad = std::isnan(su.max_desired_knee_flexion_rad)
-                                            ? 2 * kPi - se.q3d_rad[i]
-                                            : std::max(su.max_desired_knee_flexion_rad, 2 * kPi - se.q3d_rad[i]);
-    const double a = std::abs(se.knee_torque_Nm[i]);
-    su.peak_knee_torque_Nm = std::isnan(su.peak_knee_torque_Nm) ? a : std::max(su.peak_knee_torque_Nm, a);
+    KeepMax(su.max_knee_flexion_rad, 2 * kPi - se.q3_rad[i]);
+    if (std::isfinite(se.q3d_rad[i])) KeepMax(su.max_desired_knee_flexion_rad, 2 * kPi - se.q3d_rad[i]);
+    KeepMax(su.peak_knee_torque_Nm, std::abs(se.knee_torque_Nm[i]));
   }
   // First contact after the foot has cleared the floor (at toe-off it is still on it); a foot that
   // has not cleared it by mid-swing (t1) is dragging, a contact from t1 on.

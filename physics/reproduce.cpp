@@ -64,8 +64,7 @@ ConditionStats MakeStats(const std::vector<const ConditionRun*>& runs, double ca
     add(tq, u.peak_knee_torque_Nm);
     add(flex, u.max_desired_knee_flexion_rad);
     if (u.floor_contact.occurred && std::isfinite(u.floor_contact.depth_m))
-      s.floor_contact_depth_max_m = std::isnan(s.floor_contact_depth_max_m) ? u.floor_contact.depth_m
-                                                                            : std::max(s.floor_contact_depth_max_m, u.floor_contact.depth_m);
+      KeepMax(s.floor_contact_depth_max_m, u.floor_contact.depth_m);
   }
   double sd;
   MeanSd(heel, s.min_heel_clearance_mean_m, s.min_heel_clearance_sd_m);
@@ -347,7 +346,7 @@ std::string InitiationVerdict(const ReproduceResult& r) {
   double steady_max = kNaN;
   for (const auto& s : r.steady.stats)
     if (s.controller == ControllerKind::kAdaptive && std::isfinite(s.max_desired_flexion_max_rad))
-      steady_max = std::isnan(steady_max) ? s.max_desired_flexion_max_rad : std::max(steady_max, s.max_desired_flexion_max_rad);
+      KeepMax(steady_max, s.max_desired_flexion_max_rad);
   const ConditionStats *ad = nullptr, *fx = nullptr;
   for (const auto& s : r.initiation.stats) {
     if (s.controller == ControllerKind::kAdaptive) ad = &s;
