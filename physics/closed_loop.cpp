@@ -1,6 +1,5 @@
 #include "physics/closed_loop.h"
 
-#include <boost/numeric/odeint.hpp>
 
 #include <algorithm>
 #include <array>
@@ -13,7 +12,6 @@
 namespace kneesim {
 namespace {
 
-namespace odeint = boost::numeric::odeint;
 
 
 constexpr double kHeelMarkerOffset_m = 0.007;  // a heel marker's centre behind the heel (marker radius)
@@ -234,22 +232,11 @@ SwingRun FailedRun(const std::string& trial_id, int swing_index, ControllerKind 
 }
 
 SimTrace IntegrateClosedForm(const SwingInputs& in, const KneeTarget& target, const SimulationSettings& st) {
-  SimTrace tr;
-  const auto& out = in.out_t_s;
+  if (target.prescribed()) return PrescribedKneeTrace(in);
   const ProsthesisParams& p = in.prosthesis.link3;
   const StanceChain& ch = in.chain;
-  double q3, q3d, q3dd;
-  in.q3_ref.Eval(in.toe_off_s, q3, q3d, q3dd);
-  if (target.prescribed()) {
-    for (double t : out) {
-      in.q3_ref.Eval(t, q3, q3d, q3dd);
-      tr.t_s.push_back(t), tr.q3_rad.push_back(q3), tr.q3_dot_rad_s.push_back(q3d), tr.locked.push_back(0);
-    }
-    tr.completed = true;
-    return tr;
-  }
-  using X = std::array<double, 4>;  // q3, q3_dot, positive work, negative work
-  auto rhs = [&](const X& x, X& dx, double t) {
+  // The Simbody engine's integrator with Eq. (19) as the right-hand side.
+  return IntegrateKneeSwing(in, st, [&](double t, const std::array<double, 4>& x, std::array<double, 4>& dx) {
     const IntactState m = in.Model(t);
     double tq, tqd;
     target.Eval(t, tq, tqd);
@@ -259,69 +246,7 @@ SimTrace IntegrateClosedForm(const SwingInputs& in, const KneeTarget& target, co
     const double pw = tau * x[1];
     dx[2] = std::max(pw, 0.0);
     dx[3] = std::min(pw, 0.0);
-  };
-  // Dormand-Prince 5(4) with dense output, its steps ending on the output times: those are the
-  // trial's frames, the knots of the inputs' quintic interpolants, where the right-hand side's time
-  // derivative jumps (q1'', q2'' are only C0 there), and a step across a knot loses its order.
-  auto stepper = odeint::make_dense_output(st.accuracy, st.accuracy, odeint::runge_kutta_dopri5<X>());
-  X x{q3, q3d, 0, 0};
-  auto push = [&](double t, const X& s, bool locked) {
-    tr.t_s.push_back(t), tr.q3_rad.push_back(s[0]), tr.q3_dot_rad_s.push_back(s[1]), tr.locked.push_back(locked ? 1 : 0);
-  };
-  push(out[0], x, false);
-  bool locked = false;
-  X last = x;
-  double dt = 1e-3;
-  for (size_t next = 1; next < out.size(); ++next) {
-    if (locked) {
-      push(out[next], last, true);
-      continue;
-    }
-    const double t_goal = out[next];
-    const double t_from = out[next - 1];
-    stepper.initialize(last, t_from, std::min(dt, t_goal - t_from));
-    while (!locked && stepper.current_time() < t_goal - 1e-12 * (1 + std::abs(t_goal))) {
-      const auto span = stepper.do_step(rhs);
-      ++tr.num_steps;
-      dt = stepper.current_time_step();
-      const X xb = stepper.current_state();
-      if (st.lock && xb[0] >= st.lock_angle_rad) {
-        // Locate the lock by bisection on the dense output.
-        double lo = span.first, hi = span.second;
-        X xa;
-        for (int it = 0; it < 60; ++it) {
-          const double c = 0.5 * (lo + hi);
-          stepper.calc_state(c, xa);
-          (xa[0] >= st.lock_angle_rad ? hi : lo) = c;
-        }
-        tr.locked_at_s = hi;
-        locked = true;
-        stepper.calc_state(hi, last);
-        last[0] = st.lock_angle_rad;
-        last[1] = 0;
-      } else {
-        last = xb;
-      }
-      if (tr.num_steps > 200000) {
-        tr.failure = "the closed-form integration stalled at t = " + FormatNumber(span.second) + " s";
-        return tr;
-      }
-      // The next step ends on the output time at the latest.
-      const double left = t_goal - stepper.current_time();
-      if (!locked && left > 1e-12 * (1 + std::abs(t_goal)) && stepper.current_time_step() > left)
-        stepper.initialize(last, stepper.current_time(), left);
-    }
-    const X& s = last;  // at t_goal, or at the lock when it came first
-    if (!(std::isfinite(s[0]) && std::isfinite(s[1]) && s[0] > 1.0 && s[0] < 10.0 && std::abs(s[1]) < 500.0)) {
-      tr.failure = "the knee diverged at t = " + FormatNumber(t_goal) + " s";
-      return tr;
-    }
-    push(t_goal, s, locked && tr.locked_at_s < t_goal);
-  }
-  tr.positive_work_J = last[2];
-  tr.negative_work_J = last[3];
-  tr.completed = true;
-  return tr;
+  });
 }
 
 SwingRun RunSwing(const SwingInputs& in, const ControllerSpec& controller, const SimulationSettings& st, Engine engine) {

@@ -20,7 +20,7 @@ const char* ToString(RunStatus s);  // "ok", "invalid_input", "diverged", "faile
 // Which integration carries the run.
 enum class Engine {
   kSimbody,     // the Simbody model (default)
-  kClosedForm,  // Eq. (19) in closed form, Dormand-Prince 5(4) with dense output (reference, benchmark)
+  kClosedForm,  // Eq. (19) in closed form as the right-hand side of the same integrator (fast; reference)
 };
 
 // The first floor contact of the foot after it has left the floor at toe-off.
@@ -108,8 +108,9 @@ std::vector<SwingRun> RunTrialSwings(const ProcessedTrial& t, const ControllerSp
                                      const SimulationSettings& settings, const PrepareOptions& opt = {});
 
 // The knee of the swing by closed-form integration of Eq. (19) (with the rocker's rolling term,
-// the damping of Eq. (20), the controller of Eq. (21) and the lock): the reference the Simbody
-// model is checked and benchmarked against.
+// the damping of Eq. (20), the controller of Eq. (21) and the lock), with the Simbody engine's
+// integrator (IntegrateKneeSwing): the two engines differ only in their right-hand sides, which
+// the tests hold together; the closed form is the fast one.
 SimTrace IntegrateClosedForm(const SwingInputs& in, const KneeTarget& target, const SimulationSettings& s);
 
 }  // namespace kneesim

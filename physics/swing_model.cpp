@@ -467,6 +467,49 @@ KneeSolution IntegrateKnee(const KneeIntegration& p, Rhs&& rhs_in) {
 
 }  // namespace
 
+SimTrace PrescribedKneeTrace(const SwingInputs& in) {
+  SimTrace tr;
+  for (double t : in.out_t_s) {
+    double q, u, qdd;
+    in.q3_ref.Eval(t, q, u, qdd);
+    tr.t_s.push_back(t), tr.q3_rad.push_back(q), tr.q3_dot_rad_s.push_back(u), tr.locked.push_back(0);
+  }
+  tr.completed = true;
+  return tr;
+}
+
+SimTrace IntegrateKneeSwing(const SwingInputs& in, const SimulationSettings& st, const KneeRhs& rhs) {
+  const std::vector<double>& out = in.out_t_s;
+  KneeIntegration p;
+  p.t0_s = in.toe_off_s;
+  double q3, q3_dot, q3_ddot;
+  in.q3_ref.Eval(in.toe_off_s, q3, q3_dot, q3_ddot);
+  p.x0 = {q3, q3_dot, 0.0, 0.0};
+  p.out_t_s = &out;
+  p.knot0_s = in.model_q1.t0_s();
+  p.knot_dt_s = in.model_q1.dt_s();
+  p.rough_frame = RoughFrames(in.model_q1, in.model_q2, out.back(), st.accuracy);
+  p.accuracy = st.accuracy;
+  p.lock = st.lock;
+  p.lock_angle_rad = st.lock_angle_rad;
+  KneeSolution sol = IntegrateKnee(p, rhs);
+  SimTrace tr;
+  tr.t_s = std::move(sol.t_s);
+  tr.q3_rad = std::move(sol.q3_rad);
+  tr.q3_dot_rad_s = std::move(sol.q3_dot_rad_s);
+  tr.locked = std::move(sol.locked);
+  tr.locked_at_s = sol.locked_at_s;
+  tr.positive_work_J = sol.x_end[2];
+  tr.negative_work_J = sol.x_end[3];
+  tr.num_steps = sol.num_steps;
+  tr.num_evaluations = sol.num_evaluations;
+  tr.failure = std::move(sol.failure);
+  tr.completed = tr.failure.empty() && tr.t_s.size() == out.size();
+  if (tr.failure.empty() && !tr.completed)
+    tr.failure = "the integration stopped at t = " + FormatNumber(tr.t_s.empty() ? in.toe_off_s : tr.t_s.back()) + " s";
+  return tr;
+}
+
 // ---- Closed forms ----------------------------------------------------------------------------------
 
 void KneeGains::Validate() const {
@@ -616,34 +659,15 @@ SimTrace SwingModel::Simulate(const SwingInputs& in, const KneeTarget& target, c
   SimTrace tr;
   RunContext c = Impl::Context(in, st);
   c.target = &target;
-  const std::vector<double>& out = in.out_t_s;
-  if (target.prescribed()) {  // replay: exactly the recorded knee, nothing to integrate
-    for (double t : out) {
-      double q, u, qdd;
-      in.q3_ref.Eval(t, q, u, qdd);
-      tr.t_s.push_back(t), tr.q3_rad.push_back(q), tr.q3_dot_rad_s.push_back(u), tr.locked.push_back(0);
-    }
-    tr.completed = true;
-    return tr;
-  }
-  KneeIntegration p;
-  p.t0_s = in.toe_off_s;
+  if (target.prescribed()) return PrescribedKneeTrace(in);  // replay: exactly the recorded knee
   double q3, q3_dot, q3_ddot;
   in.q3_ref.Eval(in.toe_off_s, q3, q3_dot, q3_ddot);
-  p.x0 = {q3, q3_dot, 0.0, 0.0};
-  p.out_t_s = &out;
-  p.knot0_s = in.model_q1.t0_s();
-  p.knot_dt_s = in.model_q1.dt_s();
-  p.rough_frame = RoughFrames(in.model_q1, in.model_q2, out.back(), st.accuracy);
-  p.accuracy = st.accuracy;
-  p.lock = st.lock;
-  p.lock_angle_rad = st.lock_angle_rad;
   State& s = m.work;
   try {
     m.SetUp(s, c, in.toe_off_s, q3, q3_dot);
     const MobilizedBody::Pin& knee = m.knee;
     const SimTK::ZIndex w = m.handles.work_z;
-    KneeSolution sol = IntegrateKnee(p, [&](double t, const KneeX& x, KneeX& dx) {
+    tr = IntegrateKneeSwing(in, st, [&](double t, const KneeX& x, KneeX& dx) {
       s.setTime(t);
       knee.setOneQ(s, 0, x[0]);
       knee.setOneU(s, 0, x[1]);
@@ -651,31 +675,19 @@ SimTrace SwingModel::Simulate(const SwingInputs& in, const KneeTarget& target, c
       const SimTK::Vector& zdot = m.forces.getZDot(s);
       dx = {x[1], knee.getOneUDot(s, 0), zdot[w], zdot[w + 1]};
     });
-    if (std::isfinite(sol.locked_at_s)) {
+    if (std::isfinite(tr.locked_at_s)) {
       // The mechanical lock: from here on Simbody holds the knee at the lock angle, the lock
       // carries the load and the actuator's torque (and power) is zero.
-      const State& ls = m.Lock(c, sol.locked_at_s, st.lock_angle_rad);
-      for (size_t i = 0; i < sol.locked.size(); ++i)
-        if (sol.locked[i]) sol.q3_rad[i] = knee.getOneQ(ls, 0), sol.q3_dot_rad_s[i] = knee.getOneU(ls, 0);
-      tr.locked_at_s = sol.locked_at_s;
+      const State& ls = m.Lock(c, tr.locked_at_s, st.lock_angle_rad);
+      for (size_t i = 0; i < tr.locked.size(); ++i)
+        if (tr.locked[i]) tr.q3_rad[i] = knee.getOneQ(ls, 0), tr.q3_dot_rad_s[i] = knee.getOneU(ls, 0);
       m.Clear(m.locked);
     }
-    tr.t_s = std::move(sol.t_s);
-    tr.q3_rad = std::move(sol.q3_rad);
-    tr.q3_dot_rad_s = std::move(sol.q3_dot_rad_s);
-    tr.locked = std::move(sol.locked);
-    tr.positive_work_J = sol.x_end[2];
-    tr.negative_work_J = sol.x_end[3];
-    tr.num_steps = sol.num_steps;
-    tr.num_evaluations = sol.num_evaluations;
-    tr.failure = std::move(sol.failure);
   } catch (const std::exception& e) {
+    tr = SimTrace{};
     tr.failure = std::string("the integration failed: ") + e.what();
   }
   m.Clear(s);
-  tr.completed = tr.failure.empty() && tr.t_s.size() == out.size();
-  if (tr.failure.empty() && !tr.completed)
-    tr.failure = "the integration stopped at t = " + FormatNumber(tr.t_s.empty() ? in.toe_off_s : tr.t_s.back()) + " s";
   return tr;
 }
 

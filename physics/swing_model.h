@@ -24,6 +24,8 @@
 // (Adams-Bashforth-Moulton where the inputs are smooth, Dormand-Prince near full extension).
 #pragma once
 
+#include <array>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -83,6 +85,17 @@ struct SimTrace {
   bool completed = false;        // false: see failure
   std::string failure;           // why the run stopped early (divergence, integrator failure)
 };
+
+// The recorded knee at the swing's output times (replay: nothing to integrate).
+SimTrace PrescribedKneeTrace(const SwingInputs& in);
+
+// The knee's integrator (swing_model.cpp, "The knee's integrator"), for any right-hand side
+// rhs(t, x, dx) of x = (q3 rad, q3_dot rad/s, positive and negative work J): from toe-off (the
+// recorded knee) to the last output time, or to the lock at s.lock_angle_rad, after which the
+// outputs hold the lock angle and zero speed. Both engines run it, Simbody's realizations or
+// Eq. (19) in closed form as the right-hand side.
+using KneeRhs = std::function<void(double t_s, const std::array<double, 4>& x, std::array<double, 4>& dx)>;
+SimTrace IntegrateKneeSwing(const SwingInputs& in, const SimulationSettings& s, const KneeRhs& rhs);
 
 class SwingModel {
  public:

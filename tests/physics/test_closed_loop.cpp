@@ -162,8 +162,9 @@ TEST_F(BuiltinLibrary, FloorContactsHaveKindAndDepth) {
 }
 
 // The two engines at the default accuracy (1e-3 local error per step) agree on the library's swings:
-// both step on the inputs' frame grid (measured: 6.2 mrad at worst over 78 swings, lock times 0.12 ms
-// apart; before the closed form's steps ended on the knots it was 39 mrad off a 1e-10 reference).
+// they run one integrator and differ only in the right-hand side, Simbody's realization or Eq. (19)
+// (measured: 8.9e-16 rad over 78 swings; with odeint across the knots the closed form was 39 mrad
+// off a 1e-10 reference).
 TEST_F(BuiltinLibrary, EnginesAgreeAtTheDefaultAccuracy) {
   const FittedMaps maps = FitMapsOnLibrary(*lib_, ProsthesisParams{});
   ControllerSpec c;
