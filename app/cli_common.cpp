@@ -7,7 +7,7 @@
 #include <iostream>
 
 #include "core/error.h"
-#include "core/markers.h"
+#include "core/gait/markers.h"
 
 namespace kneesim::app {
 

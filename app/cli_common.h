@@ -6,8 +6,8 @@
 #include <string>
 #include <vector>
 
-#include "core/library.h"
-#include "core/pipeline.h"
+#include "core/gait/library.h"
+#include "core/gait/pipeline.h"
 
 namespace kneesim::app {
 

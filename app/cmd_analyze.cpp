@@ -7,9 +7,9 @@
 #include <vector>
 
 #include "app/cli_common.h"
-#include "core/analysis.h"
+#include "core/method/analysis.h"
 #include "core/error.h"
-#include "core/synth.h"
+#include "core/synth/synth.h"
 #include "core/text_util.h"
 
 namespace kneesim::app {

@@ -12,8 +12,8 @@
 #include "app/cli_common.h"
 #include "core/error.h"
 #include "core/text_util.h"
-#include "web/batch.h"
-#include "web/jobs.h"
+#include "web/jobs/batch.h"
+#include "web/jobs/jobs.h"
 #include "web/service.h"
 
 namespace kneesim::app {

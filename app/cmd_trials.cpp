@@ -5,7 +5,7 @@
 
 #include "app/cli_common.h"
 #include "core/error.h"
-#include "core/report.h"
+#include "core/gait/trial_report.h"
 
 namespace kneesim::app {
 

@@ -1,9 +1,20 @@
-# web: cpp-httplib server, OSMesa renderer, JPEG/PNG encoding, run store. Depends on physics, core.
+# web: three libraries, linked one way.
+#  kneesim_render  web/render: OSMesa renderer, JPEG/PNG encoders, run frames, the frame font (core only)
+#  kneesim_jobs    web/jobs: batch specs, the job queue and its SQLite store (no HTTP: `kneesim batch` uses it)
+#  kneesim_web     web/: the REST service and the cpp-httplib server
 # httplib.h is included only by server.cpp (its <resolv.h> `_res` macro breaks Eigen after it).
+file(GLOB KNEESIM_RENDER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/render/*.cpp)
+add_library(kneesim_render STATIC ${KNEESIM_RENDER_SOURCES})
+target_link_libraries(kneesim_render PUBLIC kneesim_core PkgConfig::OSMESA PkgConfig::TURBOJPEG PNG::PNG)
+
+file(GLOB KNEESIM_JOBS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/jobs/*.cpp)
+add_library(kneesim_jobs STATIC ${KNEESIM_JOBS_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/api_error.cpp)
+target_link_libraries(kneesim_jobs PUBLIC kneesim_physics PkgConfig::SQLITE3 Threads::Threads)
+
 file(GLOB KNEESIM_WEB_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+list(REMOVE_ITEM KNEESIM_WEB_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/api_error.cpp)
 add_library(kneesim_web STATIC ${KNEESIM_WEB_SOURCES})
-target_link_libraries(kneesim_web PUBLIC kneesim_physics PkgConfig::HTTPLIB PkgConfig::OSMESA
-  PkgConfig::TURBOJPEG PkgConfig::SQLITE3 PNG::PNG Threads::Threads)
+target_link_libraries(kneesim_web PUBLIC kneesim_physics kneesim_render kneesim_jobs PkgConfig::HTTPLIB Threads::Threads)
 
 # The served UI folder: assets/web's own files plus the npm packages' built files (uPlot), copied
 # at build time (no CDN). node_modules comes from `npm ci` in assets/web (.ci/install-web.sh).

@@ -2,7 +2,7 @@
 // that breaks Eigen headers included after it.
 #include "web/server.h"
 
-#include "web/batch.h"
+#include "web/jobs/batch.h"
 
 #include <httplib.h>
 
@@ -26,8 +26,8 @@
 
 #include "core/error.h"
 #include "web/api_error.h"
-#include "web/frames.h"
-#include "web/render.h"
+#include "web/render/frames.h"
+#include "web/render/render.h"
 
 #ifndef KNEESIM_UI_DIR
 #define KNEESIM_UI_DIR ""

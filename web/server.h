@@ -17,7 +17,7 @@
 #include <string>
 #include <vector>
 
-#include "web/jobs.h"
+#include "web/jobs/jobs.h"
 #include "web/service.h"
 
 namespace kneesim::web {

@@ -12,10 +12,10 @@
 #include <set>
 #include <sstream>
 
-#include "core/analysis.h"
+#include "core/method/analysis.h"
 #include "core/error.h"
 #include "core/parallel.h"
-#include "core/report.h"
+#include "core/gait/trial_report.h"
 #include "web/api_error.h"
 #include "web/sim_adapter.h"
 

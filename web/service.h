@@ -11,12 +11,12 @@
 #include <string>
 #include <vector>
 
-#include "core/inertial.h"
-#include "core/knee_map.h"
-#include "core/library.h"
-#include "core/pipeline.h"
+#include "core/method/inertial.h"
+#include "core/method/knee_map.h"
+#include "core/gait/library.h"
+#include "core/gait/pipeline.h"
 #include "web/cache.h"
-#include "web/frames.h"
+#include "web/render/frames.h"
 
 namespace kneesim::web {
 

@@ -7,8 +7,8 @@
 
 #include "core/error.h"
 #include "core/json_util.h"
-#include "core/inertial.h"
-#include "core/knee_map.h"
+#include "core/method/inertial.h"
+#include "core/method/knee_map.h"
 #include "physics/closed_loop.h"
 #include "physics/controllers.h"
 #include "physics/run_io.h"

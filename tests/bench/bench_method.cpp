@@ -5,10 +5,10 @@
 #include <filesystem>
 #include <string>
 
-#include "core/analysis.h"
-#include "core/library.h"
-#include "core/pipeline.h"
-#include "core/synth.h"
+#include "core/method/analysis.h"
+#include "core/gait/library.h"
+#include "core/gait/pipeline.h"
+#include "core/synth/synth.h"
 
 namespace kneesim {
 namespace {

@@ -14,7 +14,7 @@
 #include <memory>
 #include <vector>
 
-#include "core/library.h"
+#include "core/gait/library.h"
 #include "physics/reproduce.h"
 #include "physics/simulate.h"
 

@@ -6,8 +6,8 @@
 #include <fstream>
 #include <sstream>
 
-#include "core/io.h"
-#include "core/pipeline.h"
+#include "core/io/io.h"
+#include "core/gait/pipeline.h"
 #include "tests/common/planar_chain.h"
 
 namespace kneesim {

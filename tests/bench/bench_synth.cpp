@@ -2,8 +2,8 @@
 // the pipeline (target: library synthesis + processing under 200 ms on one core).
 #include <benchmark/benchmark.h>
 
-#include "core/pipeline.h"
-#include "core/synth.h"
+#include "core/gait/pipeline.h"
+#include "core/synth/synth.h"
 
 namespace kneesim {
 namespace {

@@ -9,8 +9,8 @@
 #include <filesystem>
 #include <thread>
 
-#include "web/batch.h"
-#include "web/jobs.h"
+#include "web/jobs/batch.h"
+#include "web/jobs/jobs.h"
 #include "web/service.h"
 
 namespace kneesim::web {

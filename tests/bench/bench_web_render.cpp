@@ -1,6 +1,6 @@
 // Renderer figures: one 640x360 sagittal frame rendered by OSMesa (llvmpipe) and encoded as JPEG,
 // and the PNG encoding. Target: render + JPEG under 5 ms (200 frames/s on one core).
-#include "web/render.h"
+#include "web/render/render.h"
 
 #include <benchmark/benchmark.h>
 

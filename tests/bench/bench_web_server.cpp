@@ -4,7 +4,7 @@
 // >= 200 requests/s with four clients on the 2-core machine, the stream holds 30 fps.
 //
 // The engine is the server's default (Simbody) unless KNEESIM_BENCH_ENGINE=closed_form.
-#include "core/library.h"
+#include "core/gait/library.h"
 #include "web/server.h"
 
 #include <httplib.h>

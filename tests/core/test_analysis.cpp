@@ -7,9 +7,9 @@
 #include <filesystem>
 #include <iostream>
 
-#include "core/analysis.h"
+#include "core/method/analysis.h"
 #include "core/error.h"
-#include "core/library.h"
+#include "core/gait/library.h"
 #include "gait_data.h"
 
 namespace kneesim {

@@ -6,10 +6,10 @@
 #include <fstream>
 #include <sstream>
 
-#include "core/angles_fk.h"
+#include "core/gait/angles_fk.h"
 #include "core/error.h"
-#include "core/io.h"
-#include "core/pipeline.h"
+#include "core/io/io.h"
+#include "core/gait/pipeline.h"
 
 namespace kneesim {
 namespace {

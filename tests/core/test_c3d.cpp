@@ -17,7 +17,7 @@
 #include <vector>
 
 #include "core/error.h"
-#include "core/io.h"
+#include "core/io/io.h"
 
 namespace kneesim {
 namespace {

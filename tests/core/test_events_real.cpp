@@ -4,7 +4,7 @@
 #include <cmath>
 #include <cstdio>
 
-#include "core/pipeline.h"
+#include "core/gait/pipeline.h"
 #include "gait_data.h"
 
 namespace kneesim {

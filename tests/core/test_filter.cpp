@@ -4,7 +4,7 @@
 #include <cmath>
 
 #include "core/error.h"
-#include "core/filter.h"
+#include "core/gait/filter.h"
 #include "core/types.h"
 
 namespace kneesim {

@@ -6,8 +6,8 @@
 #include <functional>
 
 #include "core/error.h"
-#include "core/inertial.h"
-#include "core/pipeline.h"
+#include "core/method/inertial.h"
+#include "core/gait/pipeline.h"
 #include "gait_data.h"
 
 namespace kneesim {

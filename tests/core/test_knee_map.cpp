@@ -9,7 +9,7 @@
 #include <random>
 
 #include "core/error.h"
-#include "core/knee_map.h"
+#include "core/method/knee_map.h"
 
 namespace kneesim {
 namespace {

@@ -5,10 +5,10 @@
 #include <cmath>
 
 #include "core/error.h"
-#include "core/io.h"
-#include "core/markers.h"
-#include "core/pipeline.h"
-#include "core/states.h"
+#include "core/io/io.h"
+#include "core/gait/markers.h"
+#include "core/gait/pipeline.h"
+#include "core/gait/states.h"
 #include "gait_data.h"
 #include "tests/common/planar_chain.h"
 
@@ -214,7 +214,7 @@ TEST(Markers, PlugInGaitHipFromThePelvisMarkers) {
 }  // namespace
 }  // namespace kneesim
 
-#include "core/synth.h"
+#include "core/synth/synth.h"
 
 namespace kneesim {
 namespace {

@@ -7,8 +7,8 @@
 #include <random>
 
 #include "core/error.h"
-#include "core/knee_map.h"
-#include "core/synergy.h"
+#include "core/method/knee_map.h"
+#include "core/method/synergy.h"
 
 namespace kneesim {
 namespace {

@@ -14,11 +14,11 @@
 #include <string>
 #include <vector>
 
-#include "core/anthropometry.h"
+#include "core/gait/anthropometry.h"
 #include "core/error.h"
-#include "core/markers.h"
-#include "core/pipeline.h"
-#include "core/synth.h"
+#include "core/gait/markers.h"
+#include "core/gait/pipeline.h"
+#include "core/synth/synth.h"
 
 namespace kneesim {
 namespace {

@@ -6,7 +6,7 @@
 #include <fstream>
 
 #include "core/error.h"
-#include "core/io.h"
+#include "core/io/io.h"
 #include "gait_data.h"
 
 namespace kneesim {

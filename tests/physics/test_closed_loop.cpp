@@ -9,8 +9,8 @@
 #include <memory>
 
 #include "core/error.h"
-#include "core/io.h"
-#include "core/library.h"
+#include "core/io/io.h"
+#include "core/gait/library.h"
 #include "physics/reproduce.h"
 #include "physics/run_io.h"
 #include "physics/simulate.h"

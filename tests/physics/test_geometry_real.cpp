@@ -5,10 +5,10 @@
 #include <cmath>
 #include <cstdio>
 
-#include "core/pipeline.h"
+#include "core/gait/pipeline.h"
 #include "physics/simulate.h"
-#include "core/library.h"
-#include "core/analysis.h"
+#include "core/gait/library.h"
+#include "core/method/analysis.h"
 #include "physics/closed_loop.h"
 #include "tests/core/gait_data.h"
 

@@ -6,7 +6,7 @@
 #include <random>
 #include <thread>
 
-#include "core/inertial.h"
+#include "core/method/inertial.h"
 #include "physics/closed_loop.h"
 #include "physics/swing_model.h"
 

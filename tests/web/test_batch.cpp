@@ -8,8 +8,8 @@
 
 #include "core/error.h"
 #include "web/api_error.h"
-#include "web/batch.h"
-#include "web/job_store.h"
+#include "web/jobs/batch.h"
+#include "web/jobs/job_store.h"
 
 namespace kneesim::web {
 namespace {

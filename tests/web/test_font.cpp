@@ -1,7 +1,7 @@
 // The 5x7 frame font: every printable ASCII character has a glyph of its own, and a caption is
 // drawn as it is written (upper case stays upper case), glyph pixels where the bitmap puts them.
-#include "web/font5x7.h"
-#include "web/render.h"
+#include "web/render/font5x7.h"
+#include "web/render/render.h"
 
 #include <gtest/gtest.h>
 

@@ -1,7 +1,7 @@
 // The OSMesa renderer: a frame of a known pose has the limbs where the model puts them, and the
 // encoders produce decodable images.
-#include "web/frames.h"
-#include "web/render.h"
+#include "web/render/frames.h"
+#include "web/render/render.h"
 
 #include <gtest/gtest.h>
 #include <png.h>

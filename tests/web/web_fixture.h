@@ -3,9 +3,9 @@
 #pragma once
 
 // Eigen (through the kneesim headers) before httplib.h, whose <resolv.h> breaks Eigen after it.
-#include "core/library.h"
-#include "core/pipeline.h"
-#include "core/synth.h"
+#include "core/gait/library.h"
+#include "core/gait/pipeline.h"
+#include "core/synth/synth.h"
 #include "web/server.h"
 
 #include <httplib.h>

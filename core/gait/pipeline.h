@@ -1,0 +1,31 @@
+// The one path from any source to joint states (DESIGN.md, "Data"):
+// Recording -> sagittal points + events -> filtered joint states -> swing windows.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/gait/markers.h"
+#include "core/types.h"
+
+namespace kneesim {
+
+struct PipelineOptions {
+  Side prosthetic_side = Side::kRight;  // the side whose swings are simulated
+  bool use_forces = true;               // false: events from kinematics only (--no-forces)
+  double cutoff_hz = 6.0;               // zero-lag 4th-order Butterworth low-pass cut-off, in Hz
+  MarkerMap marker_map;                 // empty: detect the preset from the labels
+  double force_threshold_N = 20.0;      // vertical force that marks foot contact on a plate, in N
+};
+
+// Interprets a recording: maps markers to roles, projects onto the sagittal plane, puts the floor
+// at y = 0. Throws InputError for unknown marker sets, missing roles or unusable data.
+SagittalTrial ToSagittal(const Recording& rec, const PipelineOptions& opt);
+
+// Full processing of one recording: sagittal trial, events, filtered states, swings, cadence.
+ProcessedTrial ProcessRecording(const Recording& rec, const PipelineOptions& opt = {});
+
+// Loads and processes a file (any supported format).
+ProcessedTrial ProcessFile(const std::string& path, const PipelineOptions& opt = {});
+
+}  // namespace kneesim

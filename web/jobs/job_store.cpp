@@ -1,0 +1,239 @@
+#include "web/jobs/job_store.h"
+
+#include <sqlite3.h>
+
+#include <chrono>
+#include <filesystem>
+#include <stdexcept>
+
+#include "core/error.h"
+
+namespace kneesim::web {
+namespace {
+
+using nlohmann::json;
+
+double NowUnix() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+// A prepared statement that finalizes itself.
+class Stmt {
+ public:
+  Stmt(sqlite3* db, const char* sql) : db_(db) {
+    if (sqlite3_prepare_v2(db, sql, -1, &s_, nullptr) != SQLITE_OK)
+      throw std::runtime_error(std::string("sqlite prepare: ") + sqlite3_errmsg(db));
+  }
+  ~Stmt() { sqlite3_finalize(s_); }
+  Stmt& Bind(int i, int64_t v) {
+    sqlite3_bind_int64(s_, i, v);
+    return *this;
+  }
+  Stmt& Bind(int i, double v) {
+    sqlite3_bind_double(s_, i, v);
+    return *this;
+  }
+  Stmt& Bind(int i, const std::string& v) {
+    sqlite3_bind_text(s_, i, v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
+    return *this;
+  }
+  void Reset() {  // for the next row of a repeated insert
+    sqlite3_reset(s_);
+    sqlite3_clear_bindings(s_);
+  }
+  bool Step() {  // true while a row is available
+    const int rc = sqlite3_step(s_);
+    if (rc == SQLITE_ROW) return true;
+    if (rc == SQLITE_DONE) return false;
+    throw std::runtime_error(std::string("sqlite step: ") + sqlite3_errmsg(db_));
+  }
+  int64_t Int(int c) const { return sqlite3_column_int64(s_, c); }
+  double Real(int c) const { return sqlite3_column_double(s_, c); }
+  std::string Text(int c) const {
+    const unsigned char* t = sqlite3_column_text(s_, c);
+    return t ? std::string(reinterpret_cast<const char*>(t), sqlite3_column_bytes(s_, c)) : std::string();
+  }
+
+ private:
+  sqlite3* db_;
+  sqlite3_stmt* s_ = nullptr;
+};
+
+JobRecord ReadJob(const Stmt& s) {
+  JobRecord r;
+  r.id = s.Int(0);
+  r.name = s.Text(1);
+  r.status = ParseJobStatus(s.Text(2));
+  r.total = s.Int(3);
+  r.created_unix_s = s.Real(4);
+  r.updated_unix_s = s.Real(5);
+  r.message = s.Text(6);
+  r.done = s.Int(7);
+  r.failed_runs = s.Int(8);
+  return r;
+}
+
+constexpr const char* kJobColumns =
+    "SELECT id, name, status, total, created_s, updated_s, message, "
+    "(SELECT COUNT(*) FROM results r WHERE r.job_id = jobs.id), "
+    "(SELECT COUNT(*) FROM results r WHERE r.job_id = jobs.id AND r.ok = 0) FROM jobs";
+
+}  // namespace
+
+const char* ToString(JobStatus s) {
+  switch (s) {
+    case JobStatus::kQueued: return "queued";
+    case JobStatus::kRunning: return "running";
+    case JobStatus::kDone: return "done";
+    case JobStatus::kFailed: return "failed";
+    case JobStatus::kCancelled: return "cancelled";
+    case JobStatus::kInterrupted: return "interrupted";
+  }
+  return "?";
+}
+
+JobStatus ParseJobStatus(const std::string& s) {
+  for (JobStatus v : {JobStatus::kQueued, JobStatus::kRunning, JobStatus::kDone, JobStatus::kFailed,
+                      JobStatus::kCancelled, JobStatus::kInterrupted})
+    if (s == ToString(v)) return v;
+  return JobStatus::kFailed;
+}
+
+JobStore::JobStore(const std::string& path) : path_(path) {
+  const std::filesystem::path p(path);
+  if (p.has_parent_path() && !std::filesystem::is_directory(p.parent_path()))
+    throw InputError("db", path + ": the folder " + p.parent_path().string() + " does not exist");
+  if (sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX, nullptr) !=
+      SQLITE_OK) {
+    const std::string msg = db_ ? sqlite3_errmsg(db_) : "out of memory";
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw InputError("db", path + ": cannot open the job database (" + msg + ")");
+  }
+  sqlite3_busy_timeout(db_, 5000);
+  try {
+    // A file that is not a database fails here ("file is not a database").
+    {
+      Stmt check(db_, "PRAGMA quick_check");
+      while (check.Step())
+        if (check.Text(0) != "ok") throw std::runtime_error("integrity check failed: " + check.Text(0));
+    }
+    Exec("PRAGMA journal_mode=WAL");
+    Exec("PRAGMA synchronous=NORMAL");  // in WAL mode: every commit survives a crash of the process
+    Exec("CREATE TABLE IF NOT EXISTS jobs (id INTEGER PRIMARY KEY AUTOINCREMENT, name TEXT NOT NULL, "
+         "spec TEXT NOT NULL, status TEXT NOT NULL, total INTEGER NOT NULL, created_s REAL NOT NULL, "
+         "updated_s REAL NOT NULL, message TEXT NOT NULL DEFAULT '')");
+    Exec("CREATE TABLE IF NOT EXISTS runs (job_id INTEGER NOT NULL, run_index INTEGER NOT NULL, "
+         "body TEXT NOT NULL, PRIMARY KEY (job_id, run_index))");
+    Exec("CREATE TABLE IF NOT EXISTS results (job_id INTEGER NOT NULL, run_index INTEGER NOT NULL, "
+         "ok INTEGER NOT NULL, output TEXT NOT NULL, PRIMARY KEY (job_id, run_index))");
+    // A write now, so that a read-only file or folder is found at start-up, not mid-job.
+    Exec("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)");
+    Exec("INSERT OR REPLACE INTO meta (key, value) VALUES ('schema', '1')");
+  } catch (const std::exception& e) {
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw InputError("db", path + ": not a usable kneesim job database (" + e.what() + ")");
+  }
+}
+
+JobStore::~JobStore() {
+  if (db_) sqlite3_close(db_);
+}
+
+void JobStore::Exec(const char* sql) const {
+  char* err = nullptr;
+  if (sqlite3_exec(db_, sql, nullptr, nullptr, &err) != SQLITE_OK) {
+    const std::string msg = err ? err : "unknown error";
+    sqlite3_free(err);
+    throw std::runtime_error(msg);
+  }
+}
+
+int64_t JobStore::CreateJob(const json& spec, const std::vector<json>& runs, const std::string& name) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Exec("BEGIN IMMEDIATE");
+  try {
+    const double now = NowUnix();
+    Stmt ins(db_, "INSERT INTO jobs (name, spec, status, total, created_s, updated_s) VALUES (?, ?, 'queued', ?, ?, ?)");
+    ins.Bind(1, name).Bind(2, spec.dump()).Bind(3, static_cast<int64_t>(runs.size())).Bind(4, now).Bind(5, now).Step();
+    const int64_t id = sqlite3_last_insert_rowid(db_);
+    Stmt r(db_, "INSERT INTO runs (job_id, run_index, body) VALUES (?, ?, ?)");
+    for (size_t i = 0; i < runs.size(); ++i) {
+      r.Bind(1, id).Bind(2, static_cast<int64_t>(i)).Bind(3, runs[i].dump()).Step();
+      r.Reset();
+    }
+    Exec("COMMIT");
+    return id;
+  } catch (...) {
+    Exec("ROLLBACK");
+    throw;
+  }
+}
+
+bool JobStore::PutResult(int64_t job, int64_t run_index, const json& output, bool ok) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Stmt s(db_, "INSERT OR IGNORE INTO results (job_id, run_index, ok, output) VALUES (?, ?, ?, ?)");
+  s.Bind(1, job).Bind(2, run_index).Bind(3, static_cast<int64_t>(ok ? 1 : 0)).Bind(4, output.dump()).Step();
+  const bool written = sqlite3_changes(db_) > 0;
+  Stmt u(db_, "UPDATE jobs SET updated_s = ? WHERE id = ?");
+  u.Bind(1, NowUnix()).Bind(2, job).Step();
+  return written;
+}
+
+void JobStore::SetStatus(int64_t job, JobStatus status, const std::string& message) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Stmt s(db_, "UPDATE jobs SET status = ?, message = ?, updated_s = ? WHERE id = ?");
+  s.Bind(1, std::string(ToString(status))).Bind(2, message).Bind(3, NowUnix()).Bind(4, job).Step();
+}
+
+std::optional<JobRecord> JobStore::GetJob(int64_t job) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  Stmt s(db_, (std::string(kJobColumns) + " WHERE id = ?").c_str());
+  s.Bind(1, job);
+  if (!s.Step()) return std::nullopt;
+  return ReadJob(s);
+}
+
+std::vector<JobRecord> JobStore::ListJobs() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  Stmt s(db_, (std::string(kJobColumns) + " ORDER BY id").c_str());
+  std::vector<JobRecord> out;
+  while (s.Step()) out.push_back(ReadJob(s));
+  return out;
+}
+
+std::vector<json> JobStore::Runs(int64_t job) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  Stmt s(db_, "SELECT body FROM runs WHERE job_id = ? ORDER BY run_index");
+  s.Bind(1, job);
+  std::vector<json> out;
+  while (s.Step()) out.push_back(json::parse(s.Text(0)));
+  return out;
+}
+
+std::vector<int64_t> JobStore::MissingRuns(int64_t job) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  Stmt s(db_,
+         "SELECT run_index FROM runs WHERE job_id = ?1 AND run_index NOT IN "
+         "(SELECT run_index FROM results WHERE job_id = ?1) ORDER BY run_index");
+  s.Bind(1, job);
+  std::vector<int64_t> out;
+  while (s.Step()) out.push_back(s.Int(0));
+  return out;
+}
+
+std::vector<json> JobStore::Results(int64_t job) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  Stmt s(db_, "SELECT run_index, output FROM results WHERE job_id = ? ORDER BY run_index");
+  s.Bind(1, job);
+  std::vector<json> out;
+  while (s.Step()) {
+    json o = json::parse(s.Text(1));
+    o["run"] = s.Int(0);
+    out.push_back(std::move(o));
+  }
+  return out;
+}
+
+}  // namespace kneesim::web

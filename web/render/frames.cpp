@@ -1,0 +1,64 @@
+#include "web/render/frames.h"
+
+#include <algorithm>
+#include <cassert>
+
+namespace kneesim::web {
+namespace {
+
+Eigen::Vector2d Lerp(const Eigen::Vector2d& a, const Eigen::Vector2d& b, double u) { return a + u * (b - a); }
+
+Pose Lerp(const Pose& a, const Pose& b, double u) {
+  Pose p;
+  p.stance_ankle = Lerp(a.stance_ankle, b.stance_ankle, u);
+  p.hip = Lerp(a.hip, b.hip, u);
+  p.knee = Lerp(a.knee, b.knee, u);
+  p.ankle = Lerp(a.ankle, b.ankle, u);
+  p.heel = Lerp(a.heel, b.heel, u);
+  p.ball = Lerp(a.ball, b.ball, u);
+  p.toe = Lerp(a.toe, b.toe, u);
+  p.trunk_top = Lerp(a.trunk_top, b.trunk_top, u);
+  return p;
+}
+
+}  // namespace
+
+void FinishFrames(RunFrames& f) {
+  f.view = CalcViewWindow(f.poses);
+  // Keep the clearance label and the heel path inside the view.
+  for (const auto& h : f.heel_trace_m) {
+    f.view.x_min_m = std::min(f.view.x_min_m, h.x() - 0.1);
+    f.view.x_max_m = std::max(f.view.x_max_m, h.x() + 0.1);
+  }
+}
+
+FrameScene SceneAt(const RunFrames& f, double t_s) {
+  assert(!f.t_s.empty() && f.poses.size() == f.t_s.size());
+  const int n = f.NumSamples();
+  FrameScene sc;
+  sc.view = f.view;
+  sc.caption = f.caption;
+  sc.heel_trace_m = f.heel_trace_m;
+  sc.has_clearance = f.has_clearance;
+  sc.clearance_point_m = f.clearance_point_m;
+  sc.clearance_m = f.clearance_m;
+  const double t = std::clamp(t_s, f.t_s.front(), f.t_s.back());
+  sc.time_s = t;
+  const int hi = static_cast<int>(std::upper_bound(f.t_s.begin(), f.t_s.end(), t) - f.t_s.begin());
+  if (hi <= 0 || hi >= n) {
+    const int k = hi <= 0 ? 0 : n - 1;
+    sc.pose = f.poses[k];
+    sc.knee_angle_rad = k < static_cast<int>(f.q3_rad.size()) ? f.q3_rad[k] : 0.0;
+    sc.trace_done = k + 1;
+    return sc;
+  }
+  const int lo = hi - 1;
+  const double span = f.t_s[hi] - f.t_s[lo];
+  const double u = span > 0 ? (t - f.t_s[lo]) / span : 0.0;
+  sc.pose = Lerp(f.poses[lo], f.poses[hi], u);
+  if (hi < static_cast<int>(f.q3_rad.size())) sc.knee_angle_rad = f.q3_rad[lo] + u * (f.q3_rad[hi] - f.q3_rad[lo]);
+  sc.trace_done = hi;
+  return sc;
+}
+
+}  // namespace kneesim::web
