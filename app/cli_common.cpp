@@ -34,6 +34,55 @@ PipelineOptions DataOptions::Pipeline() const {
   return o;
 }
 
+void ParamOptions::Add(CLI::App* cmd, const std::vector<const ParamSpec*>& specs) {
+  for (const ParamSpec* s : specs) {
+    if (s->cli.empty()) continue;
+    Given_& g = (*given_)[s->name];
+    std::string help = s->description;
+    if (!s->symbol.empty()) help = s->symbol + ", " + help;
+    if (s->type == ParamType::kFlag) {
+      g.flag = true;
+      cmd->add_flag_callback(s->cli, [given = given_, name = s->name] { (*given)[name].set = true; }, help);
+      continue;
+    }
+    help += "; " + s->AllowedText();
+    if (!s->default_rule.empty())
+      help += "; default: " + s->default_rule;
+    else if (!s->default_value.is_null())
+      help += "; default " + (s->default_value.is_string() ? s->default_value.get<std::string>() : s->default_value.dump());
+    cmd->add_option_function<std::string>(
+        s->cli,
+        [given = given_, name = s->name](const std::string& v) {
+          (*given)[name].text = v;
+          (*given)[name].set = true;
+        },
+        help);
+  }
+}
+
+bool ParamOptions::Given(const std::string& name) const {
+  auto it = given_->find(name);
+  return it != given_->end() && it->second.set;
+}
+
+nlohmann::json ParamOptions::Body(const std::vector<const ParamSpec*>& specs, bool precheck) const {
+  nlohmann::json body = nlohmann::json::object();
+  for (const ParamSpec* s : specs) {
+    auto it = given_->find(s->name);
+    if (it == given_->end() || !it->second.set) continue;
+    if (it->second.flag) {
+      SetDotted(body, s->name, s->cli_flag_value);
+      continue;
+    }
+    if (precheck && s->type == ParamType::kChoice && s->choices.empty()) {
+      SetDotted(body, s->name, it->second.text);
+      continue;
+    }
+    SetDotted(body, s->name, s->FromText(it->second.text, s->cli));
+  }
+  return body;
+}
+
 ProgressFn StderrProgress(const char* what) {
   // On a terminal the count updates in place; into a file or pipe only the final line is written.
   const bool tty = ::isatty(2) != 0;

@@ -3,11 +3,16 @@
 
 #include <CLI/CLI.hpp>
 
+#include <nlohmann/json.hpp>
+
+#include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "core/gait/library.h"
 #include "core/gait/pipeline.h"
+#include "core/params.h"
 
 namespace kneesim::app {
 
@@ -21,6 +26,28 @@ struct DataOptions {
 
   void Add(CLI::App* cmd);
   PipelineOptions Pipeline() const;
+};
+
+// Command-line options made from a parameter table (each spec with a `cli` name): the help text
+// gives the unit, the allowed values and the default (or its rule). Body() turns the options given
+// into a request body for the table's Parse, so the command line and the REST API read the same
+// values the same way.
+class ParamOptions {
+ public:
+  void Add(CLI::App* cmd, const std::vector<const ParamSpec*>& specs);
+  // The options given, as a body (dotted names nested), each value checked against `specs` (the
+  // table for the loaded data). With precheck, choices whose list is empty (not known before the
+  // data is loaded) are not checked.
+  nlohmann::json Body(const std::vector<const ParamSpec*>& specs, bool precheck = false) const;
+  bool Given(const std::string& name) const;
+
+ private:
+  struct Given_ {
+    std::string text;   // as typed
+    bool set = false;   // the option was given
+    bool flag = false;  // a flag (its value is the spec's cli_flag_value)
+  };
+  std::shared_ptr<std::map<std::string, Given_>> given_ = std::make_shared<std::map<std::string, Given_>>();
 };
 
 // Progress "what: done/total" on stderr, for long work.

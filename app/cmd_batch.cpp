@@ -14,7 +14,10 @@
 #include "core/text_util.h"
 #include "web/jobs/batch.h"
 #include "web/jobs/jobs.h"
-#include "web/service.h"
+#include "physics/run_io.h"
+#include "physics/sim_params.h"
+#include "physics/simulate.h"
+#include "web/jobs/job_store.h"
 
 namespace kneesim::app {
 namespace {
@@ -103,6 +106,7 @@ int Merge(const std::vector<std::string>& parts, const std::string& out) {
 void AddBatchCommand(CLI::App& app, int& exit_code) {
   struct Opts {
     DataOptions data;
+    ParamOptions params;
     std::string spec, out = "-", shard;
     int workers = 0;
     std::vector<std::string> merge;
@@ -117,53 +121,74 @@ void AddBatchCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--workers", o->workers, "worker threads (0: one per core)")->check(CLI::Range(0, 256))->capture_default_str();
   cmd->add_option("--shard", o->shard, "K/N: run only every N-th run starting at K (cluster array jobs); join with --merge");
   cmd->add_option("--merge", o->merge, "join the JSON outputs of shards (instead of running a spec)");
+  // The simulation options of `kneesim simulate`, merged into the spec's base (the spec's runs and
+  // grid still set their own values).
+  o->params.Add(cmd, MakeSimulateParams(SimulateContext{}).Specs());
   cmd->callback([o, &exit_code] {
     if (!o->merge.empty()) {
       exit_code = Merge(o->merge, o->out);
       return;
     }
     if (o->spec.empty()) throw InputError("spec", "give a batch spec file, or --merge with the shards' outputs");
-    const json spec = ReadJsonFile(o->spec, "spec");
-    const std::vector<json> bodies = web::ExpandBatchSpec(spec);  // errors name the spec's field
+    json spec = ReadJsonFile(o->spec, "spec");
+    o->params.Body(MakeSimulateParams(SimulateContext{}).Specs(), /*precheck=*/true);  // bad values before loading
+    const std::vector<json> bodies0 = web::ExpandBatchSpec(spec);  // errors name the spec's field
     std::vector<size_t> mine;
     int k = 0, n = 1;
     if (!o->shard.empty()) std::tie(k, n) = web::ParseShard(o->shard);
-    for (size_t i = static_cast<size_t>(k); i < bodies.size(); i += static_cast<size_t>(n)) mine.push_back(i);
-    web::ServiceOptions so;
-    so.data = o->data.data;
-    so.pipeline = o->data.Pipeline();
-    so.progress = StderrProgress("loading trials");
-    web::Service service(so);
-    const web::ValidateFn validate = [&service](const json& b) { return service.ParseRequest(b).ToJson(); };
-    const web::SummaryFn run = [&service](const json& b) { return service.RunSummary(b); };
+    for (size_t i = static_cast<size_t>(k); i < bodies0.size(); i += static_cast<size_t>(n)) mine.push_back(i);
+
+    // One path: the simulator of `kneesim simulate` and of the server, its table, the job queue.
+    const auto lib = std::make_shared<const TrialLibrary>(Load(o->data));
+    Simulator sim(lib, SimulatorOptions{}, o->data.data.empty() ? "builtin" : "data");
+    const json overrides = o->params.Body(sim.Params()->Specs());
+    std::vector<json> bodies;
     for (size_t i : mine) {
+      json b = bodies0[i];
+      web::MergeInto(b, overrides);
+      bodies.push_back(std::move(b));
+    }
+    const web::ValidateFn validate = [&sim](const json& b) { return sim.ToJson(sim.Parse(b)); };
+    const web::SummaryFn run = [&sim](const json& b) {
+      const SimulationOutcome out = sim.Run(sim.Parse(b));
+      if (!out.run.ok())
+        throw InputError("gains", std::string("the simulation ") + ToString(out.run.status) + ": " + out.run.message, "unusable");
+      return RunSummaryJson(out.run.summary);
+    };
+    for (size_t j = 0; j < bodies.size(); ++j) {
       try {
-        validate(bodies[i]);
+        validate(bodies[j]);
       } catch (const InputError& e) {
-        throw InputError("", "run " + std::to_string(i) + ": " + e.what());  // what() names the field
+        throw InputError("", "run " + std::to_string(mine[j]) + ": " + e.what(), e.code());  // what() names the field
       }
     }
-    std::vector<json> results(mine.size());
-    std::atomic<size_t> next{0}, done{0}, failed{0};
-    ProgressBar bar(mine.size());
-    auto worker = [&] {
-      for (size_t j; (j = next++) < mine.size();) {
-        json r = web::RunOutput(validate, run, bodies[mine[j]]);
-        r["run"] = mine[j];
-        if (r.contains("error")) ++failed;
-        results[j] = std::move(r);
-        bar.Update(++done);
-      }
-    };
     const int workers = o->workers > 0 ? o->workers : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-    std::vector<std::thread> pool;
-    for (int w = 0; w < std::min<int>(workers, std::max<size_t>(1, mine.size())); ++w) pool.emplace_back(worker);
-    for (auto& t : pool) t.join();
-    if (mine.empty()) bar.Update(0);
-    const json doc = {{"spec", spec}, {"total", bodies.size()}, {"shard", o->shard.empty() ? "0/1" : o->shard},
+    web::JobStore store(":memory:");  // the queue's store, in memory: the outputs go to --out
+    web::JobManager jobs(store, validate, run, std::min<int>(workers, std::max<size_t>(1, bodies.size())));
+    std::vector<json> results;
+    size_t failed = 0;
+    ProgressBar bar(bodies.size());
+    if (!bodies.empty()) {
+      const int64_t id = jobs.Submit(json{{"name", spec.value("name", "")}, {"runs", bodies}})["job_id"];
+      while (true) {
+        const json st = jobs.Get(id, false);
+        bar.Update(st["done"].get<size_t>());
+        if (st["status"] != "running" && st["status"] != "queued") break;
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+      for (json r : jobs.Results(id)) {
+        const size_t j = r.at("run").get<size_t>();
+        r["run"] = mine.at(j);
+        if (r.contains("error")) ++failed;
+        results.push_back(std::move(r));
+      }
+    } else {
+      bar.Update(0);
+    }
+    const json doc = {{"spec", spec}, {"total", bodies0.size()}, {"shard", o->shard.empty() ? "0/1" : o->shard},
                       {"results", results}};
     WriteOutputs(o->out, doc);
-    if (failed) std::fprintf(stderr, "warning: %zu of %zu runs failed (see their \"error\")\n", failed.load(), mine.size());
+    if (failed) std::fprintf(stderr, "warning: %zu of %zu runs failed (see their \"error\")\n", failed, bodies.size());
     exit_code = 0;
   });
 }

@@ -9,6 +9,7 @@
 #include "core/text_util.h"
 #include "core/error.h"
 #include "physics/run_io.h"
+#include "physics/sim_params.h"
 #include "physics/simulate.h"
 
 namespace kneesim::app {
@@ -52,65 +53,44 @@ std::string RunsTable(const SimulateResult& r) {
 void AddSimulateCommand(CLI::App& app, int& exit_code) {
   struct Opts {
     DataOptions data;
-    SimulateRequest req;
-    std::string condition = "steady", controller = "adaptive", stance = "rollover", engine = "simbody";
-    std::string json, csv, mot;
-    bool no_lock = false;
+    ParamOptions params;
+    std::string map, json, csv, mot;
   };
   auto o = std::make_shared<Opts>();
   CLI::App* cmd = app.add_subcommand(
       "simulate",
       "closed-loop prosthetic swings of one trial (Simbody model, Bullet foot-floor checks): knee angle, torque, "
-      "clearances; every swing of the trial");
+      "clearances; every swing of the trial unless --swing is given");
   o->data.Add(cmd);
-  SimulateRequest& q = o->req;
-  cmd->add_option("--trial", q.trial_id, "trial id as `kneesim trials` lists it (default: chosen by --condition, --cadence-spm, --subject)");
-  cmd->add_option("--condition", o->condition, "steady, initiation or termination (without --trial)")
-      ->check(CLI::IsMember({"steady", "initiation", "termination"}))
-      ->capture_default_str();
-  cmd->add_option("--cadence-spm", q.cadence_spm, "nominal cadence of the trial, steps/min (without --trial; default 100 for steady)");
-  cmd->add_option("--subject", q.subject, "subject id, e.g. S1 (without --trial; default: the first)");
-  cmd->add_option("--controller", o->controller,
-                  "adaptive (Eq. (16)), fixed (Eq. (14), the initiation A), replay (recorded knee), timed (a recorded "
-                  "knee against time since toe-off), echo (the intact knee of the previous step)")
-      ->check(CLI::IsMember({"adaptive", "fixed", "replay", "timed", "echo"}))
-      ->capture_default_str();
-  cmd->add_option("--map", q.map_path, "fitted maps from `kneesim analyze --save-map` (default: fitted on the loaded trials)");
-  cmd->add_option("--timed-trial", q.timed_trial_id, "trial whose first swing is the timed template (default: the subject's steady trial nearest 100 steps/min)");
-  ProsthesisSettings& p = q.prepare.prosthesis;
-  cmd->add_option("--prosthesis-mass-kg", p.mass_kg, "m3, kg (default 1.0, Table I)");
-  cmd->add_option("--prosthesis-com-m", p.com_from_knee_m, "lg3, knee to centre of mass, m (default 0.848 of the length, Table I)");
-  cmd->add_option("--prosthesis-inertia-kgm2", p.inertia_kgm2, "I3 about the centre of mass, kg m^2 (default 0.0238 scaled with length^2)");
-  cmd->add_option("--prosthesis-length-m", p.length_m, "l3, knee axis to sole, m (default: the intact side's, else 0.501 scaled with stature)");
-  cmd->add_option("--foot-length-m", p.foot_length_m, "prosthetic foot, heel to toe, m (default: de Leva for the stature)");
-  cmd->add_option("--foot-dorsiflexion-rad", p.foot_dorsiflexion_rad, "foot alignment, toe-up turn of the sole, rad (default 0: sole perpendicular to the shank)");
-  cmd->add_option("--foot-toe-spring-m", p.foot_toe_spring_m,
-                  "height of the toe end above the flat sole (the forefoot rises from the ball at 72.5 % of the length), m "
-                  "(default 5.8 % of the foot length: 15 mm on a 0.258 m foot; 0: a flat block)");
-  KneeGains& g = q.settings.gains;
-  cmd->add_option("--kp", g.kp_Nm_per_rad, "K_p of Eq. (21), N m/rad")->capture_default_str();
-  cmd->add_option("--kd", g.kd_Nms_per_rad, "K_d of Eq. (21), N m s/rad")->capture_default_str();
-  cmd->add_option("--kf", g.kf_Nms_per_rad, "K_f of Eq. (20), N m s/rad")->capture_default_str();
-  cmd->add_flag("--no-lock", o->no_lock, "no mechanical lock at full extension");
-  cmd->add_option("--stance", o->stance, "stance-leg model: rollover (fitted rocker), fixed-pivot, ankle (the naive chain)")
-      ->check(CLI::IsMember({"rollover", "fixed-pivot", "ankle"}))
-      ->capture_default_str();
-  cmd->add_option("--engine", o->engine, "simbody, or closed-form (Eq. (19) integrated directly)")
-      ->check(CLI::IsMember({"simbody", "closed-form"}))
-      ->capture_default_str();
+  // The simulation's options are the parameter table's (physics/sim_params.h), as the REST API takes them.
+  const ParamTable<SimulateRequest> help_table = MakeSimulateParams(SimulateContext{});
+  o->params.Add(cmd, help_table.Specs());
+  cmd->add_option("--map", o->map, "fitted maps from `kneesim analyze --save-map` (default: fitted on the loaded trials)");
   cmd->add_option("--json", o->json, "write {\"runs\": [{trial, swing, controller, summary, series}]} to this file ('-' for stdout)");
   cmd->add_option("--csv", o->csv, "write the time series (t_s, q3_rad, ..., recorded_toe_y_m) to this file ('-' for stdout)");
   cmd->add_option("--mot", o->mot, "write hip and knee angles as an OpenSim motion file");
   cmd->callback([o, &exit_code] {
-    SimulateRequest req = o->req;
-    req.condition = ParseCondition(o->condition);
-    req.controller = ParseControllerKind(o->controller);
-    req.prepare.stance = ParseStanceModel(o->stance);
-    req.engine = o->engine == "closed-form" ? Engine::kClosedForm : Engine::kSimbody;
-    req.settings.lock = !o->no_lock;
-    req.settings.Validate();  // bad gains fail before any loading
-    const TrialLibrary lib = Load(o->data);
-    const SimulateResult r = RunSimulate(lib, req);
+    // Bad values fail before any loading (choices that depend on the data are checked after it).
+    const ParamTable<SimulateRequest> pre = MakeSimulateParams(SimulateContext{});
+    o->params.Body(pre.Specs(), /*precheck=*/true);
+    SimulatorOptions so;
+    if (!o->map.empty()) {
+      so.maps = LoadFittedMaps(o->map);
+      so.maps_source = o->map;
+    }
+    const auto lib = std::make_shared<const TrialLibrary>(Load(o->data));
+    Simulator sim(lib, so, o->data.data.empty() ? "builtin" : "data");
+    const SimulateRequest req = sim.Parse(o->params.Body(sim.Params()->Specs()));
+    SimulateResult r;
+    std::vector<SimulationOutcome> outs;
+    if (o->params.Given("swing"))
+      outs.push_back(sim.Run(req));
+    else
+      outs = sim.RunEverySwing(req);
+    r.trial = outs.front().trial.get();
+    for (const auto& out : outs) r.runs.push_back(out.run);
+    if (req.controller == ControllerKind::kAdaptive || req.controller == ControllerKind::kFixed)
+      r.map_source = o->map.empty() ? "fitted on the loaded trials (" + lib->source + ")" : o->map;
     if (!o->json.empty()) WriteText(o->json, RunsJson(r.runs).dump(1) + "\n");
     if (!o->csv.empty()) WriteText(o->csv, RunsCsv(r.runs));
     if (!o->mot.empty()) WriteText(o->mot, RunsMot(r.runs, r.trial->trial.prosthetic_side));

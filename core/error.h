@@ -9,15 +9,24 @@
 
 namespace kneesim {
 
-// Bad input from a user: names the field (or file/marker) at fault and what is allowed.
+// Bad input from a user: names the field (or file/marker) at fault and what is allowed, with a
+// machine-readable code: "invalid_value" (the default), "wrong_type", "not_finite", "out_of_range",
+// "unknown_field", "missing_field", "not_found" (the data has no such trial, subject, ...),
+// "unusable" (valid, but the data cannot support it), "too_deep", "too_many_runs". The server
+// answers 404 for not_found, 422 for unusable, 413 for too_many_runs and 400 for the others.
 class InputError : public std::runtime_error {
  public:
-  InputError(std::string field, const std::string& message)
-      : std::runtime_error(field.empty() ? message : field + ": " + message), field_(std::move(field)) {}
+  InputError(std::string field, const std::string& message, std::string code = "invalid_value")
+      : std::runtime_error(field.empty() ? message : field + ": " + message), field_(std::move(field)),
+        message_(message), code_(std::move(code)) {}
   const std::string& field() const { return field_; }
+  const std::string& message() const { return message_; }  // what() without the field
+  const std::string& code() const { return code_; }
 
  private:
   std::string field_;
+  std::string message_;
+  std::string code_;
 };
 
 // A number for messages: six significant digits ("0.05", "20", "1e+09").

@@ -53,6 +53,12 @@ nlohmann::json SummaryJson(const SwingSummary& s) {
           {"heel_marker_rms_vs_recorded_m", JsonNumber(s.heel_marker_rms_vs_recorded_m)}};
 }
 
+nlohmann::json RunSummaryJson(const SwingSummary& s) {
+  nlohmann::json j = SummaryJson(s);
+  j["knee_work_J"] = JsonNumber(s.knee_positive_work_J + s.knee_negative_work_J);
+  return j;
+}
+
 nlohmann::json RunParamsJson(const SwingRun& r) {
   const ProsthesisParams& p = r.prosthesis.link3;
   const FootGeometry& f = r.prosthesis.foot;
@@ -92,7 +98,7 @@ nlohmann::json RunJson(const SwingRun& r, bool with_series) {
                       {"controller_source", r.controller_source},
                       {"status", ToString(r.status)},
                       {"message", r.message},
-                      {"summary", SummaryJson(r.summary)},
+                      {"summary", RunSummaryJson(r.summary)},
                       {"params", RunParamsJson(r)},
                       {"notes", r.notes}};
   if (with_series) {

@@ -17,6 +17,10 @@ namespace kneesim {
 // heel_marker_rms_vs_recorded_m. NaN becomes null.
 nlohmann::json SummaryJson(const SwingSummary& s);
 
+// SummaryJson plus knee_work_J (net: positive + negative work), as `kneesim simulate`, the REST
+// API and batch jobs report a run (reproduce keeps SummaryJson).
+nlohmann::json RunSummaryJson(const SwingSummary& s);
+
 // Prosthesis, foot, gains and stance chain of a run.
 nlohmann::json RunParamsJson(const SwingRun& r);
 

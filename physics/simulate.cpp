@@ -1,11 +1,14 @@
 #include "physics/simulate.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <set>
 
-#include "core/analysis.h"
 #include "core/error.h"
+#include "core/method/analysis.h"
+#include "physics/sim_params.h"
 
 namespace kneesim {
 namespace {
@@ -17,43 +20,107 @@ std::string Join(const std::set<std::string>& s, size_t max_chars = 400) {
   return out;
 }
 
+// A number as text that reads back to the same double (cache keys).
+std::string Exact(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
+
+const ProcessedTrial* FindIn(const std::vector<const ProcessedTrial*>& trials, const std::string& id) {
+  for (const ProcessedTrial* t : trials)
+    if (t->trial.id == id) return t;
+  return nullptr;
+}
+
+std::vector<const ProcessedTrial*> Pointers(const TrialLibrary& lib) {
+  std::vector<const ProcessedTrial*> p;
+  for (const auto& t : lib.trials) p.push_back(&t);
+  return p;
+}
+
+// The trial whose first swing is the timed template of trial t (ChooseTimedTemplate's rule).
+const ProcessedTrial& TimedTemplateTrial(const std::vector<const ProcessedTrial*>& trials, const ProcessedTrial& t,
+                                         const std::string& timed_trial_id) {
+  if (!timed_trial_id.empty()) {
+    const ProcessedTrial* src = FindIn(trials, timed_trial_id);
+    if (!src) throw InputError("timed_trial", "no trial '" + timed_trial_id + "' for the timed template", "not_found");
+    return *src;
+  }
+  const ProcessedTrial* src = nullptr;
+  double best = 1e300;
+  for (const ProcessedTrial* c : trials) {
+    if (c->trial.subject != t.trial.subject || c->trial.condition != Condition::kSteady || c->swings.empty()) continue;
+    const double gap = std::abs(TrialCadence(*c) - 100.0);
+    if (gap < best - 1e-9) best = gap, src = c;
+  }
+  return src ? *src : t;
+}
+
+// A physics InputError about the prosthesis ("com_from_knee_m") named as the request names it.
+InputError AsProsthesisError(const InputError& e) {
+  const std::string& f = e.field();
+  const bool prosthesis = f == "mass_kg" || f == "length_m" || f == "com_from_knee_m" || f == "inertia_kgm2" ||
+                          f.rfind("foot_", 0) == 0 || f == "heel_behind_axis_m";
+  return InputError(prosthesis ? "prosthesis." + f : (f.empty() ? "prosthesis" : f), e.message(), "out_of_range");
+}
+
 }  // namespace
 
-const ProcessedTrial& SelectTrial(const TrialLibrary& lib, const SimulateRequest& req) {
-  if (lib.trials.empty()) throw InputError("data", "no trials could be loaded");
+const char* ToString(Engine e) { return e == Engine::kClosedForm ? "closed_form" : "simbody"; }
+
+Engine ParseEngine(const std::string& s) {
+  if (s == "simbody") return Engine::kSimbody;
+  if (s == "closed_form" || s == "closed-form") return Engine::kClosedForm;
+  throw InputError("engine", "'" + s + "' is not an engine (simbody, closed_form)", "out_of_range");
+}
+
+// ---- Steps ----------------------------------------------------------------------------------
+
+const ProcessedTrial& SelectTrial(const std::vector<const ProcessedTrial*>& trials, const SimulateRequest& req) {
+  if (trials.empty()) throw InputError("data", "no trials could be loaded", "not_found");
   if (!req.trial_id.empty()) {
-    if (const ProcessedTrial* t = lib.Find(req.trial_id)) return *t;
+    if (const ProcessedTrial* t = FindIn(trials, req.trial_id)) return *t;
     std::set<std::string> ids;
-    for (const auto& t : lib.trials) ids.insert(t.trial.id);
-    throw InputError("trial", "no trial '" + req.trial_id + "' (available: " + Join(ids) + ")");
+    for (const ProcessedTrial* t : trials) ids.insert(t->trial.id);
+    throw InputError("trial", "no trial '" + req.trial_id + "' (available: " + Join(ids) + ")", "not_found");
   }
-  double cadence = req.cadence_spm;
+  const double cadence = req.cadence_spm;
   if (!std::isnan(cadence) && !(cadence > 0 && std::isfinite(cadence)))
-    throw InputError("cadence_spm", "must be a positive number of steps/min");
+    throw InputError("cadence_spm", "must be a positive number of steps/min", "out_of_range");
   const ProcessedTrial* best = nullptr;
   double best_gap = 1e300;
   std::set<std::string> subjects, cadences;
-  for (const auto& t : lib.trials) {
-    if (t.trial.condition != req.condition) continue;
-    subjects.insert(t.trial.subject);
-    if (!req.subject.empty() && t.trial.subject != req.subject) continue;
-    const double c = TrialCadence(t);
+  for (const ProcessedTrial* t : trials) {
+    if (t->trial.condition != req.condition || t->swings.empty()) continue;
+    subjects.insert(t->trial.subject);
+    if (!req.subject.empty() && t->trial.subject != req.subject) continue;
+    const double c = TrialCadence(*t);
     if (std::isfinite(c)) cadences.insert(std::to_string(static_cast<int>(std::lround(c))));
     const double want = std::isnan(cadence) ? (req.condition == Condition::kSteady ? 100.0 : c) : cadence;
     const double gap = std::isfinite(c) ? std::abs(c - want) : 1e6;
-    if (gap < best_gap - 1e-9) best_gap = gap, best = &t;
+    if (gap < best_gap - 1e-9) best_gap = gap, best = t;
   }
   if (!best) {
     if (subjects.empty())
-      throw InputError("condition", std::string("no ") + ToString(req.condition) + " trial in the data");
-    throw InputError("subject", "no " + std::string(ToString(req.condition)) + " trial of subject '" + req.subject +
-                                    "' (subjects: " + Join(subjects) + ")");
+      throw InputError("condition", std::string("no ") + ToString(req.condition) + " trial with a swing in the data",
+                       "not_found");
+    throw InputError("subject",
+                     "no " + std::string(ToString(req.condition)) + " trial with a swing for subject '" + req.subject +
+                         "' (subjects: " + Join(subjects) + ")",
+                     "not_found");
   }
-  if (!std::isnan(cadence) && best_gap > 2.5)
-    throw InputError("cadence_spm", "no " + std::string(ToString(req.condition)) + " trial within 2.5 steps/min of " +
-                                        std::to_string(cadence) + (req.subject.empty() ? "" : " for " + req.subject) +
-                                        " (cadences: " + Join(cadences) + ")");
+  if (!std::isnan(cadence) && best_gap > kCadenceToleranceSpm)
+    throw InputError("cadence_spm",
+                     "no " + std::string(ToString(req.condition)) + " trial within " + FormatNumber(kCadenceToleranceSpm) +
+                         " steps/min of " + FormatNumber(cadence) + (req.subject.empty() ? "" : " for " + req.subject) +
+                         " (cadences: " + Join(cadences) + ")",
+                     "not_found");
   return *best;
+}
+
+const ProcessedTrial& SelectTrial(const TrialLibrary& lib, const SimulateRequest& req) {
+  return SelectTrial(Pointers(lib), req);
 }
 
 int ConditionSwing(const ProcessedTrial& t) {
@@ -61,105 +128,303 @@ int ConditionSwing(const ProcessedTrial& t) {
   return t.trial.condition == Condition::kTermination ? static_cast<int>(t.swings.size()) - 1 : 0;
 }
 
+int SelectSwing(const ProcessedTrial& t, const SimulateRequest& req) {
+  if (t.swings.empty())
+    throw InputError("trial", "trial '" + t.trial.id + "' has no complete prosthetic-side swing", "unusable");
+  if (req.swing < 0) return ConditionSwing(t);
+  if (req.swing >= static_cast<int>(t.swings.size()))
+    throw InputError("swing",
+                     "trial '" + t.trial.id + "' has no swing " + std::to_string(req.swing) + " (it has " +
+                         std::to_string(t.swings.size()) + ": 0 to " + std::to_string(t.swings.size() - 1) + ")",
+                     "not_found");
+  return req.swing;
+}
+
+ProsthesisParams FitProsthesis(const ProsthesisSettings& s) {
+  ProsthesisParams p;
+  p.mass_kg = std::isnan(s.mass_kg) ? kTableIMass_kg : s.mass_kg;
+  p.length_m = std::isnan(s.length_m) ? kTableILength_m : s.length_m;
+  const double scale = p.length_m / kTableILength_m;
+  p.com_from_knee_m = std::isnan(s.com_from_knee_m) ? kTableIComFromKnee_m * scale : s.com_from_knee_m;
+  p.inertia_kgm2 = std::isnan(s.inertia_kgm2) ? kTableIInertia_kgm2 * scale * scale : s.inertia_kgm2;
+  return p;
+}
+
+FittedMaps FitKneeMaps(const TrialLibrary& lib, const ProsthesisParams& p,
+                       const std::optional<std::vector<double>>& train_cadences_spm) {
+  try {
+    p.Validate();
+  } catch (const InputError& e) {
+    throw AsProsthesisError(e);
+  }
+  const std::vector<double> train = train_cadences_spm ? *train_cadences_spm : DefaultTrainCadences(lib);
+  // Only what the maps are fitted on: the steady swings of the training classes, the initiation
+  // swings (the rest of the analysis does not change them).
+  TrialLibrary sub;
+  sub.source = lib.source;
+  const std::set<double> classes(train.begin(), train.end());
+  for (const auto& t : lib.trials) {
+    const bool steady_in = t.trial.condition == Condition::kSteady && (classes.empty() || classes.count(TrialCadenceClass(t)));
+    if (steady_in || t.trial.condition == Condition::kInitiation) sub.trials.push_back(t);
+  }
+  AnalysisOptions ao;
+  ao.prosthesis = p;
+  ao.train_cadences_spm = train;
+  ao.data_source = lib.source;
+  try {
+    return MakeFittedMaps(CalcAnalysis(sub, ao));
+  } catch (const InputError& e) {
+    throw InputError(e.field().empty() ? "train_cadences_spm" : e.field(),
+                     std::string("the knee maps cannot be fitted: ") + e.message(), "unusable");
+  }
+}
+
 FittedMaps FitMapsOnLibrary(const TrialLibrary& lib, const ProsthesisParams& prosthesis) {
-  AnalysisOptions opt;
-  opt.prosthesis = prosthesis;
-  const AnalysisResult r = CalcAnalysis(lib, opt);
-  return MakeFittedMaps(r);
+  return FitKneeMaps(lib, prosthesis);
+}
+
+TimedTemplate ChooseTimedTemplate(const std::vector<const ProcessedTrial*>& trials, const ProcessedTrial& t,
+                                  const std::string& timed_trial_id, const PrepareOptions& opt) {
+  const ProcessedTrial& src = TimedTemplateTrial(trials, t, timed_trial_id);
+  PrepareOptions o = opt;
+  o.inertial_motion = false;
+  return MakeTimedTemplate(PrepareSwing(src, 0, o));
 }
 
 TimedTemplate ChooseTimedTemplate(const TrialLibrary& lib, const ProcessedTrial& t, const std::string& timed_trial_id,
                                   const PrepareOptions& opt) {
-  const ProcessedTrial* src = nullptr;
-  if (!timed_trial_id.empty()) {
-    src = lib.Find(timed_trial_id);
-    if (!src) throw InputError("timed_trial", "no trial '" + timed_trial_id + "' for the timed template");
-  } else {
-    double best = 1e300;
-    for (const auto& c : lib.trials) {
-      if (c.trial.subject != t.trial.subject || c.trial.condition != Condition::kSteady || c.swings.empty()) continue;
-      const double gap = std::abs(TrialCadence(c) - 100.0);
-      if (gap < best - 1e-9) best = gap, src = &c;
-    }
-    if (!src) src = &t;
-  }
-  PrepareOptions o = opt;
-  o.inertial_motion = false;
-  TimedTemplate tt = MakeTimedTemplate(PrepareSwing(*src, 0, o));
-  return tt;
+  return ChooseTimedTemplate(Pointers(lib), t, timed_trial_id, opt);
 }
 
-ControllerSpec MakeControllerSpec(ControllerKind kind, const TrialLibrary& lib, const ProcessedTrial& t,
-                                  const std::optional<FittedMaps>& maps, const std::string& timed_trial_id,
+ControllerSpec MakeControllerSpec(ControllerKind kind, const std::vector<const ProcessedTrial*>& trials,
+                                  const ProcessedTrial& t, const FittedMaps* maps, const std::string& timed_trial_id,
                                   const PrepareOptions& opt) {
   ControllerSpec c;
   c.kind = kind;
   switch (kind) {
     case ControllerKind::kAdaptive:
-      if (!maps) throw InputError("map", "the adaptive controller needs fitted maps");
+      if (!maps) throw InputError("controller", "the adaptive controller needs fitted maps", "unusable");
       c.adaptive = maps->adaptive;
       c.source = "adaptive map (Eq. (16)) fitted on " + maps->data_source;
       break;
     case ControllerKind::kFixed:
       if (!maps || !maps->initiation)
-        throw InputError("map", "the fixed controller needs a matrix A of Eq. (14): fitted maps with an initiation fit "
-                                "(kneesim analyze --save-map on data with initiation trials)");
+        throw InputError("controller",
+                         "the fixed controller needs a matrix A of Eq. (14): fitted maps with an initiation fit "
+                         "(data with gait-initiation trials, or kneesim analyze --save-map on such data)",
+                         "unusable");
       c.fixed = *maps->initiation;
       c.source = "A of Eq. (14) fitted on " + std::to_string(maps->num_initiation_swings) + " initiation swings of " +
                  maps->data_source;
       break;
     case ControllerKind::kTimed:
-      c.timed = ChooseTimedTemplate(lib, t, timed_trial_id, opt);
+      c.timed = ChooseTimedTemplate(trials, t, timed_trial_id, opt);
       c.source = "recorded knee of " + c.timed->source;
       break;
-    case ControllerKind::kEcho:
-      c.source = "intact knee of the previous step";
-      break;
-    case ControllerKind::kReplay:
-      c.source = "recorded knee";
-      break;
+    case ControllerKind::kEcho: c.source = "intact knee of the previous step"; break;
+    case ControllerKind::kReplay: c.source = "recorded knee"; break;
   }
   return c;
 }
 
-SimulateResult RunSimulate(const TrialLibrary& lib, const SimulateRequest& req) {
-  req.settings.Validate();
-  SimulateResult out;
-  const ProcessedTrial& t = SelectTrial(lib, req);
-  out.trial = &t;
-  std::optional<FittedMaps> maps;
-  if (req.controller == ControllerKind::kAdaptive || req.controller == ControllerKind::kFixed) {
-    if (!req.map_path.empty()) {
-      maps = LoadFittedMaps(req.map_path);
-      out.map_source = req.map_path;
-    } else {
-      // The maps are fitted with the same prosthesis the runs use (Table I unless set).
-      ProsthesisParams p;
-      const ProsthesisSettings& s = req.prepare.prosthesis;
-      if (!std::isnan(s.mass_kg)) p.mass_kg = s.mass_kg;
-      if (!std::isnan(s.length_m)) p.length_m = s.length_m;
-      if (!std::isnan(s.com_from_knee_m)) p.com_from_knee_m = s.com_from_knee_m;
-      if (!std::isnan(s.inertia_kgm2)) p.inertia_kgm2 = s.inertia_kgm2;
-      p.Validate();
-      maps = FitMapsOnLibrary(lib, p);
-      out.map_source = "fitted on the loaded trials (" + maps->data_source + ")";
-    }
+// ---- Simulator --------------------------------------------------------------------------------
+
+Simulator::Simulator(std::shared_ptr<const TrialLibrary> library, SimulatorOptions opt, std::string source)
+    : library_(std::move(library)), opt_(std::move(opt)), fits_(opt_.max_fits), prepared_(opt_.max_prepared) {
+  if (!library_ || library_->trials.empty()) {
+    std::string why;
+    if (library_)
+      for (const auto& e : library_->errors) why += "; " + e.message;
+    throw InputError("data", "no usable trial in the data" + why, "not_found");
   }
-  const ControllerSpec spec = MakeControllerSpec(req.controller, lib, t, maps, req.timed_trial_id, req.prepare);
-  if (t.swings.empty())
-    out.runs.push_back(FailedRun(t.trial.id, 0, req.controller, RunStatus::kInvalidInput,
-                                 "swing: trial " + t.trial.id + " has no complete prosthetic-side swing"));
-  for (int i = 0; i < static_cast<int>(t.swings.size()); ++i) {
-    std::optional<SwingInputs> in;
+  default_train_ = DefaultTrainCadences(*library_);
+  if (opt_.maps) loaded_maps_ = std::make_shared<const FittedMaps>(*opt_.maps);
+  for (const auto& t : library_->trials)  // aliasing pointers: the library owns the trials
+    trials_.push_back({std::shared_ptr<const ProcessedTrial>(library_, &t), source});
+  std::unique_lock lock(mu_);
+  RebuildParams();
+}
+
+void Simulator::RebuildParams() {
+  std::vector<const ProcessedTrial*> p;
+  for (const auto& e : trials_) p.push_back(e.trial.get());
+  params_ = std::make_shared<const ParamTable<SimulateRequest>>(
+      MakeSimulateParams(MakeSimulateContext(p, default_train_, opt_.default_engine)));
+}
+
+std::shared_ptr<const ProcessedTrial> Simulator::AddTrial(ProcessedTrial t, const std::string& source) {
+  std::unique_lock lock(mu_);
+  const std::string base = t.trial.id;
+  std::string id = base;
+  for (int k = 2;; ++k) {
+    const bool taken = std::any_of(trials_.begin(), trials_.end(), [&](const TrialEntry& e) { return e.trial->trial.id == id; });
+    if (!taken) break;
+    id = base + "_" + std::to_string(k);
+  }
+  t.trial.id = id;
+  t.filtered.id = id;
+  auto p = std::make_shared<const ProcessedTrial>(std::move(t));
+  trials_.push_back({p, source});
+  RebuildParams();
+  return p;
+}
+
+std::shared_ptr<const ProcessedTrial> Simulator::FindTrial(const std::string& id) const {
+  std::shared_lock lock(mu_);
+  for (const auto& e : trials_)
+    if (e.trial->trial.id == id) return e.trial;
+  return nullptr;
+}
+
+std::vector<TrialEntry> Simulator::Trials() const {
+  std::shared_lock lock(mu_);
+  return trials_;
+}
+
+std::shared_ptr<const ParamTable<SimulateRequest>> Simulator::Params() const {
+  std::shared_lock lock(mu_);
+  return params_;
+}
+
+SimulateRequest Simulator::Defaults() const {
+  SimulateRequest r;
+  r.engine = opt_.default_engine;
+  return r;
+}
+
+SimulateRequest Simulator::Parse(const nlohmann::json& body) const {
+  SimulateRequest r = Defaults();
+  Params()->Parse(body, r);
+  ValidateSimulateRequest(r);
+  return r;
+}
+
+nlohmann::json Simulator::ToJson(const SimulateRequest& r) const { return Params()->ToJson(r); }
+
+std::shared_ptr<const ProcessedTrial> Simulator::ChooseTrial(const SimulateRequest& r) const {
+  std::shared_lock lock(mu_);
+  std::vector<const ProcessedTrial*> p;
+  for (const auto& e : trials_) p.push_back(e.trial.get());
+  const ProcessedTrial& chosen = SelectTrial(p, r);
+  for (const auto& e : trials_)
+    if (e.trial.get() == &chosen) return e.trial;
+  return nullptr;  // not reached
+}
+
+std::shared_ptr<const FittedMaps> Simulator::Maps(const SimulateRequest& r, double* fit_s) {
+  if (fit_s) *fit_s = 0;
+  if (r.controller != ControllerKind::kAdaptive && r.controller != ControllerKind::kFixed) return nullptr;
+  if (loaded_maps_) return loaded_maps_;
+  const ProsthesisParams p = FitProsthesis(r.prepare.prosthesis);
+  const std::vector<double> train = r.train_cadences_spm ? *r.train_cadences_spm : default_train_;
+  std::string key = Exact(p.mass_kg) + "|" + Exact(p.length_m) + "|" + Exact(p.com_from_knee_m) + "|" + Exact(p.inertia_kgm2) + "|";
+  for (double c : train) key += Exact(c) + ",";
+  return fits_.Get(key, [&] {
+    const auto t0 = std::chrono::steady_clock::now();
+    FittedMaps m = FitKneeMaps(*library_, p, train);
+    if (fit_s) *fit_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return m;
+  });
+}
+
+std::shared_ptr<const SwingInputs> Simulator::Prepare(const ProcessedTrial& t, int swing, const SimulateRequest& r) {
+  const ProsthesisSettings& s = r.prepare.prosthesis;
+  std::string key = t.trial.id + "#" + std::to_string(swing) + "|" + ToString(r.prepare.stance) + "|" +
+                    (r.prepare.inertial_motion ? "im" : "-");
+  for (double v : {s.mass_kg, s.length_m, s.com_from_knee_m, s.inertia_kgm2, s.foot_length_m, s.foot_height_m, s.foot_width_m,
+                   s.heel_behind_axis_m, s.foot_dorsiflexion_rad, s.foot_toe_spring_m})
+    key += "|" + Exact(v);
+  return prepared_.Get(key, [&] {
+    SwingInputs in;
     try {
-      in = PrepareSwing(t, i, req.prepare);
+      in = PrepareSwing(t, swing, r.prepare);
     } catch (const InputError& e) {
-      out.runs.push_back(FailedRun(t.trial.id, i, req.controller, RunStatus::kInvalidInput, e.what()));
+      if (e.field() == "swing")
+        throw InputError("trial", "trial '" + t.trial.id + "' swing " + std::to_string(swing) + ": " + e.message(), "unusable");
+      throw AsProsthesisError(e);
+    }
+    try {
+      in.prosthesis.Validate();  // the prosthesis as resolved for this subject
+    } catch (const InputError& e) {
+      throw AsProsthesisError(e);
+    }
+    return in;
+  });
+}
+
+ControllerSpec Simulator::Controller(const SimulateRequest& r, const ProcessedTrial& t, const FittedMaps* maps) const {
+  std::shared_lock lock(mu_);
+  std::vector<const ProcessedTrial*> p;
+  for (const auto& e : trials_) p.push_back(e.trial.get());
+  ControllerSpec c = MakeControllerSpec(r.controller, p, t, maps, r.timed_trial_id, r.prepare);
+  if (maps && opt_.maps && !opt_.maps_source.empty()) c.source += " (" + opt_.maps_source + ")";
+  return c;
+}
+
+SimulationOutcome Simulator::Run(const SimulateRequest& r) {
+  ValidateSimulateRequest(r);
+  SimulationOutcome out;
+  out.trial = ChooseTrial(r);
+  out.swing_index = SelectSwing(*out.trial, r);
+  out.inputs = Prepare(*out.trial, out.swing_index, r);
+  out.maps = Maps(r, &out.fit_s);
+  const ControllerSpec spec = Controller(r, *out.trial, out.maps.get());
+  out.run = RunSwing(*out.inputs, spec, r.settings, r.engine);
+  return out;
+}
+
+std::vector<SimulationOutcome> Simulator::RunEverySwing(const SimulateRequest& r) {
+  ValidateSimulateRequest(r);
+  const auto trial = ChooseTrial(r);
+  double fit_s = 0;
+  const auto maps = Maps(r, &fit_s);
+  const ControllerSpec spec = Controller(r, *trial, maps.get());
+  std::vector<SimulationOutcome> outs;
+  if (trial->swings.empty()) {
+    SimulationOutcome o;
+    o.trial = trial;
+    o.run = FailedRun(trial->trial.id, 0, r.controller, RunStatus::kInvalidInput,
+                      "swing: trial " + trial->trial.id + " has no complete prosthetic-side swing");
+    outs.push_back(std::move(o));
+  }
+  for (int i = 0; i < static_cast<int>(trial->swings.size()); ++i) {
+    SimulationOutcome o;
+    o.trial = trial;
+    o.swing_index = i;
+    o.maps = maps;
+    o.fit_s = i == 0 ? fit_s : 0;
+    try {
+      o.inputs = Prepare(*trial, i, r);
+    } catch (const InputError& e) {
+      if (e.field().rfind("prosthesis", 0) == 0) throw;  // a bad request, not a failed run
+      o.run = FailedRun(trial->trial.id, i, r.controller, RunStatus::kInvalidInput, e.what());
+      outs.push_back(std::move(o));
       continue;
     }
-    in->prosthesis.Validate();  // a bad prosthesis is a bad request, not a failed run
-    out.runs.push_back(RunSwing(*in, spec, req.settings, req.engine));
+    o.run = RunSwing(*o.inputs, spec, r.settings, r.engine);
+    outs.push_back(std::move(o));
   }
+  return outs;
+}
+
+// ---- Convenience ---------------------------------------------------------------------------------
+
+SimulateResult RunSimulate(const TrialLibrary& lib, const SimulateRequest& req) {
+  req.settings.Validate();
+  SimulatorOptions so;
+  so.default_engine = req.engine;
+  if (!req.map_path.empty()) {
+    so.maps = LoadFittedMaps(req.map_path);
+    so.maps_source = req.map_path;
+  }
+  // A non-owning pointer: lib outlives the simulator, which lives in this call.
+  Simulator sim(std::shared_ptr<const TrialLibrary>(&lib, [](const TrialLibrary*) {}), so);
+  SimulateResult out;
+  const std::vector<SimulationOutcome> runs = sim.RunEverySwing(req);
+  out.trial = &SelectTrial(lib, req);
+  for (const auto& o : runs) out.runs.push_back(o.run);
+  if (req.controller == ControllerKind::kAdaptive || req.controller == ControllerKind::kFixed)
+    out.map_source = req.map_path.empty() ? "fitted on the loaded trials (" + lib.source + ")" : req.map_path;
   return out;
 }
 

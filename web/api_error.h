@@ -14,14 +14,22 @@ namespace kneesim::web {
 class ApiError : public InputError {
  public:
   ApiError(int status, std::string code, std::string field, const std::string& message)
-      : InputError(std::move(field), message), status_(status), code_(std::move(code)) {}
+      : InputError(std::move(field), message, std::move(code)), status_(status) {}
   int status() const { return status_; }
-  const std::string& code() const { return code_; }
 
  private:
   int status_;
-  std::string code_;
 };
+
+// The HTTP status of an input error: an ApiError's own, else by its code: 404 not_found, 413
+// too_many_runs, 422 unusable, 400 for the others.
+inline int StatusOf(const InputError& e) {
+  if (const auto* a = dynamic_cast<const ApiError*>(&e)) return a->status();
+  if (e.code() == "not_found") return 404;
+  if (e.code() == "unusable") return 422;
+  if (e.code() == "too_many_runs") return 413;
+  return 400;
+}
 
 // The error body of the API.
 inline nlohmann::json ErrorJson(const std::string& code, const std::string& message, const std::string& field) {

@@ -318,7 +318,7 @@ struct Server::Impl {
     if (!opt.db_path.empty()) {
       job_store = std::make_unique<JobStore>(opt.db_path);
       jobs = std::make_unique<JobManager>(
-          *job_store, [this](const json& b) { return service.ParseRequest(b).ToJson(); },
+          *job_store, [this](const json& b) { return service.Validate(b); },
           [this](const json& b) { return service.RunSummary(b); }, opt.job_workers);
     }
     Routes();

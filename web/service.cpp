@@ -1,35 +1,40 @@
 #include "web/service.h"
 
 #include <algorithm>
-#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <mutex>
 #include <set>
 #include <sstream>
 
-#include "core/method/analysis.h"
 #include "core/error.h"
-#include "core/parallel.h"
 #include "core/gait/trial_report.h"
+#include "core/json_util.h"
+#include "core/parallel.h"
+#include "physics/run_io.h"
+#include "physics/sim_params.h"
 #include "web/api_error.h"
-#include "web/sim_adapter.h"
 
 namespace kneesim::web {
 namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
-using request::Join;
 
-std::string Exact(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.17g", v);
-  return buf;
+// Runs f; an InputError from the physics or the parameter table becomes the API's error (the
+// status of its code, the same field and message).
+template <class F>
+auto AsApi(F&& f) -> decltype(f()) {
+  try {
+    return f();
+  } catch (const ApiError&) {
+    throw;
+  } catch (const InputError& e) {
+    throw ApiError(StatusOf(e), e.code(), e.field(), e.message());
+  }
 }
 
 // Keeps letters, digits, '-', '_' and '.' of a file's base name.
@@ -56,109 +61,68 @@ struct TempDir {
   }
 };
 
+// The drawable motion of a run from its series.
+RunFrames MakeFrames(const SwingRun& run, const SwingInputs& in, const std::string& caption) {
+  const SwingSeries& s = run.series;
+  RunFrames f;
+  double best = 1e9;
+  for (size_t i = 0; i < s.size(); ++i) {
+    Pose p;
+    p.stance_ankle = {s.contact_x_m[i], s.contact_y_m[i]};
+    p.hip = {s.hip_x_m[i], s.hip_y_m[i]};
+    p.knee = {s.knee_x_m[i], s.knee_y_m[i]};
+    p.ankle = {s.ankle_x_m[i], s.ankle_y_m[i]};
+    p.heel = {s.heel_x_m[i], s.heel_y_m[i]};
+    p.ball = {s.ball_x_m[i], s.ball_y_m[i]};
+    p.toe = {s.toe_x_m[i], s.toe_y_m[i]};
+    p.trunk_top = {s.trunk_x_m[i], s.trunk_y_m[i]};
+    f.t_s.push_back(s.t_s[i]);
+    f.poses.push_back(p);
+    f.q3_rad.push_back(s.q3_rad[i]);
+    f.heel_trace_m.push_back(p.heel);
+    // The lowest foot point in mid-swing (t1 -> t2), where the summary's foot clearance is taken.
+    if (s.t_s[i] >= in.t1_s && s.t_s[i] <= in.t2_s && std::isfinite(s.foot_clearance_m[i]) && s.foot_clearance_m[i] < best) {
+      best = s.foot_clearance_m[i];
+      const Eigen::Vector2d* low = &p.heel;  // the sole's lowest point: heel, ball or toe end
+      for (const Eigen::Vector2d* q : {&p.ball, &p.toe})
+        if (q->y() < low->y()) low = q;
+      f.clearance_point_m = {low->x(), s.foot_clearance_m[i]};
+    }
+  }
+  f.has_clearance = best < 1e8;
+  f.clearance_m = std::isfinite(run.summary.min_foot_clearance_m) ? run.summary.min_foot_clearance_m : best;
+  if (f.has_clearance) f.clearance_point_m.y() = f.clearance_m;
+  f.caption = caption;
+  FinishFrames(f);
+  return f;
+}
+
+json ResolvedProsthesisJson(const ResolvedProsthesis& rp) {
+  return {{"mass_kg", rp.link3.mass_kg},
+          {"length_m", rp.link3.length_m},
+          {"com_from_knee_m", rp.link3.com_from_knee_m},
+          {"inertia_kgm2", rp.link3.inertia_kgm2},
+          {"foot_length_m", rp.foot.length_m},
+          {"foot_toe_spring_m", rp.foot.toe_spring_m},
+          {"foot_dorsiflexion_rad", rp.foot.dorsiflexion_rad},
+          {"length_source", rp.length_source}};
+}
+
 }  // namespace
 
-namespace {
-// What POST /api/sweep (and the UI's what-if panel) can vary, as /api/parameters lists it.
-const std::vector<std::string>& SweepableParameters() {
-  static const std::vector<std::string> names = {
-      "cadence_spm", "prosthesis.mass_kg", "prosthesis.com_from_knee_m", "prosthesis.inertia_kgm2", "prosthesis.length_m",
-      "prosthesis.foot_length_m", "prosthesis.foot_toe_spring_m", "prosthesis.foot_dorsiflexion_rad", "gains.kp", "gains.kd",
-      "gains.kf", "controller", "condition", "subject", "engine"};
-  return names;
-}
-}  // namespace
-
-json SimRequest::ToJson() const {
-  auto num = [](double v) { return std::isnan(v) ? json(nullptr) : json(v); };
-  return {{"condition", condition},
-          {"cadence_spm", cadence_spm},
-          {"subject", subject},
-          {"trial", trial},
-          {"controller", controller},
-          {"engine", engine},
-          {"prosthesis",
-           {{"mass_kg", num(mass_kg)},
-            {"com_from_knee_m", num(com_from_knee_m)},
-            {"inertia_kgm2", num(inertia_kgm2)},
-            {"length_m", num(length_m)},
-            {"foot_length_m", num(foot_length_m)},
-            {"foot_toe_spring_m", num(foot_toe_spring_m)},
-            {"foot_dorsiflexion_rad", foot_dorsiflexion_rad}}},
-          {"gains", {{"kp", kp_Nm_rad}, {"kd", kd_Nms_rad}, {"kf", kf_Nms_rad}}},
-          {"train_cadences_spm", train_cadences_spm}};
-}
-
-ProsthesisParams SimRequest::FitProsthesis() const {
-  ProsthesisParams p;
-  if (!std::isnan(mass_kg)) p.mass_kg = mass_kg;
-  if (!std::isnan(length_m)) p.length_m = length_m;
-  const double scale = p.length_m / 0.501;
-  p.com_from_knee_m = std::isnan(com_from_knee_m) ? 0.848 * p.length_m : com_from_knee_m;
-  p.inertia_kgm2 = std::isnan(inertia_kgm2) ? 0.0238 * scale * scale : inertia_kgm2;
-  return p;
-}
-
-Service::Service(ServiceOptions opt)
-    : opt_(std::move(opt)),
-      fits_(opt_.max_fits),
-      prepared_(std::make_unique<ComputeCache<Prepared>>(opt_.max_prepared)),
-      runs_("run-", opt_.max_runs) {
+Service::Service(ServiceOptions opt) : opt_(std::move(opt)), runs_("run-", opt_.max_runs) {
   std::shared_ptr<const TrialLibrary> lib = opt_.library;
   const bool builtin = !lib && opt_.data.empty();
   if (!lib) lib = std::make_shared<const TrialLibrary>(LoadTrials(opt_.data, opt_.pipeline, opt_.progress));
-  if (lib->trials.empty()) {
-    std::string why;
-    for (const auto& e : lib->errors) why += "; " + e.message;
-    throw InputError("data", "no usable trial in the data" + why);
-  }
-  if (opt_.default_engine != "simbody" && opt_.default_engine != "closed_form")
-    throw InputError("engine", "'" + opt_.default_engine + "' is not an engine (simbody, closed_form)");
-  training_ = lib;
-  default_train_cadences_ = DefaultTrainCadences(*lib);
+  SimulatorOptions so;
+  so.max_fits = opt_.max_fits;
+  so.max_prepared = opt_.max_prepared;
+  so.default_engine = ParseEngine(opt_.default_engine);
   load_errors_ = lib->errors;
-  for (const auto& t : lib->trials)
-    trials_.push_back({std::make_shared<const ProcessedTrial>(t), builtin || opt_.data.empty() ? "builtin" : "data"});
-  if (opt_.data.empty()) {
-    data_source_ = "builtin";
-  } else {
-    for (const auto& d : opt_.data) data_source_ += (data_source_.empty() ? "" : ";") + d;
-  }
+  sim_ = std::make_unique<Simulator>(lib, so, builtin || opt_.data.empty() ? "builtin" : "data");
 }
 
 Service::~Service() = default;
-
-size_t Service::num_trials() const {
-  std::shared_lock lock(trials_mu_);
-  return trials_.size();
-}
-
-std::vector<std::string> Service::Subjects() const {
-  std::set<std::string> s;
-  for (const auto& t : training_->trials) s.insert(t.trial.subject);
-  return {s.begin(), s.end()};
-}
-
-std::shared_ptr<const ProcessedTrial> Service::FindTrial(const std::string& id) const {
-  std::shared_lock lock(trials_mu_);
-  for (const auto& e : trials_)
-    if (e.trial->trial.id == id) return e.trial;
-  return nullptr;
-}
-
-SimRequest Service::Defaults() const {
-  SimRequest r;
-  const auto subjects = Subjects();
-  r.subject = subjects.empty() ? "" : subjects.front();
-  r.controller = DefaultController();
-  r.engine = opt_.default_engine;
-  const Gains g = DefaultGains();
-  r.kp_Nm_rad = g.kp_Nm_rad;
-  r.kd_Nms_rad = g.kd_Nms_rad;
-  r.kf_Nms_rad = g.kf_Nms_rad;
-  r.train_cadences_spm = default_train_cadences_;
-  return r;
-}
 
 json Service::Health() const {
   return {{"status", "ok"},
@@ -166,202 +130,24 @@ json Service::Health() const {
           {"trials", num_trials()},
           {"uploads", uploads_.load()},
           {"runs", {{"stored", runs_.size()}, {"capacity", runs_.capacity()}}},
-          {"fits", {{"computed", fits_.misses()}, {"cache_hits", fits_.hits()}, {"cached", fits_.size()}, {"capacity", fits_.capacity()}}},
-          {"simulation", SimulationBackend()}};
+          {"fits",
+           {{"computed", sim_->fits_computed()},
+            {"cache_hits", sim_->fit_cache_hits()},
+            {"cached", sim_->fits_cached()},
+            {"capacity", sim_->fit_capacity()}}},
+          {"simulation", "physics Simulator: RunSwing (Simbody model, or Eq. (19) in closed form)"}};
 }
 
 json Service::Parameters() const {
-  const SimRequest d = Defaults();
-  const Limits lim = ParameterLimits();
-  double cad_min = 1e9, cad_max = -1e9;
-  for (const auto& t : training_->trials) {
-    const double c = TrialCadence(t);
-    if (!std::isfinite(c)) continue;
-    cad_min = std::min(cad_min, c);
-    cad_max = std::max(cad_max, c);
-  }
-  if (cad_min > cad_max) cad_min = 60, cad_max = 140;
-  auto num = [](const char* name, const char* group, double def, const char* unit, double min, double max, double step,
-                const char* desc) {
-    return json{{"name", name}, {"group", group}, {"type", "number"}, {"default", def}, {"unit", unit},
-                {"min", min},   {"max", max},     {"step", step},     {"description", desc}};
-  };
-  auto choice = [](const char* name, const char* group, const std::string& def, const std::vector<std::string>& choices,
-                   const char* desc) {
-    return json{{"name", name}, {"group", group}, {"type", "choice"}, {"default", def}, {"unit", nullptr},
-                {"choices", choices}, {"description", desc}};
-  };
-  json params = json::array();
-  params.push_back(choice("condition", "walking", d.condition, {"steady", "initiation", "termination"},
-                          "walking condition: steady (cadence change), initiation (first step) or termination (last step)"));
-  params.push_back(num("cadence_spm", "walking", d.cadence_spm, "steps/min", cad_min, cad_max, 1,
-                       "cadence of the walk; picks the nearest trial of the subject and condition"));
-  params.push_back(choice("subject", "walking", d.subject, Subjects(), "subject whose intact-limb motion drives the swing"));
-  params.push_back({{"name", "trial"}, {"group", "walking"}, {"type", "string"}, {"default", ""}, {"unit", nullptr},
-                    {"description", "trial id from /api/trials; empty: chosen by subject, condition and cadence"}});
-  {
-    json c = choice("controller", "controller", d.controller, ControllerNames(), "knee controller");
-    c["descriptions"] = ControllerDescriptions();
-    params.push_back(c);
-  }
-  auto auto_num = [&](const char* name, double typical, const char* unit, std::array<double, 2> range, double step,
-                      const char* desc) {
-    json q = num(name, "prosthesis", typical, unit, range[0], range[1], step, desc);
-    q["default"] = nullptr;  // the subject's (see description)
-    q["typical"] = typical;  // Table I, for a 1.74 m subject
-    q["nullable"] = true;
-    return q;
-  };
-  params.push_back(num("prosthesis.mass_kg", "prosthesis", d.mass_kg, "kg", lim.mass_kg[0], lim.mass_kg[1], 0.05,
-                       "m3, mass of the prosthetic shank and foot (Table I: 1 kg)"));
-  params.push_back(auto_num("prosthesis.length_m", 0.501, "m", lim.length_m, 0.005,
-                            "l3, knee axis to sole; null: the intact side's (else Table I scaled with stature)"));
-  params.push_back(auto_num("prosthesis.com_from_knee_m", 0.425, "m", lim.com_m, 0.005,
-                            "lg3, knee to the centre of mass, at most length_m; null: 0.848 l3 (Table I's proportion)"));
-  params.push_back(auto_num("prosthesis.inertia_kgm2", 0.0238, "kg m^2", lim.inertia_kgm2, 0.001,
-                            "I3 about the centre of mass; null: 0.0238 (l3 / 0.501 m)^2 (Table I's proportion)"));
-  params.push_back(auto_num("prosthesis.foot_length_m", 0.258, "m", lim.foot_length_m, 0.005,
-                            "heel end to toe end of the prosthetic foot; null: the subject's foot (de Leva)"));
-  params.push_back(auto_num("prosthesis.foot_toe_spring_m", 0.015, "m", lim.foot_toe_spring_m, 0.001,
-                            "toe end above the flat sole (the forefoot rises from the ball); null: 5.8 % of the foot length"));
-  params.push_back(num("prosthesis.foot_dorsiflexion_rad", "prosthesis", d.foot_dorsiflexion_rad, "rad", lim.foot_dorsiflexion_rad[0],
-                       lim.foot_dorsiflexion_rad[1], 0.01, "foot alignment, the sole turned toe-up (0: perpendicular to the shank)"));
-  auto gain = [&](const char* name, double def, const char* unit, std::array<double, 2> range, double slider_max,
-                  double step, const char* desc) {
-    json q = num(name, "gains", def, unit, range[0], range[1], step, desc);
-    q["slider_max"] = slider_max;  // the useful part of the range, for sliders
-    return q;
-  };
-  params.push_back(gain("gains.kp", d.kp_Nm_rad, "N m/rad", lim.kp, 200, 1, "K_p, proportional gain of the knee servo, Eq. (21)"));
-  params.push_back(gain("gains.kd", d.kd_Nms_rad, "N m s/rad", lim.kd, 20, 0.1, "K_d, derivative gain of the knee servo, Eq. (21)"));
-  params.push_back(gain("gains.kf", d.kf_Nms_rad, "N m s/rad", lim.kf, 50, 0.1,
-                        "K_f, damping that stops extension beyond a straight knee, Eq. (20)"));
-  params.push_back(choice("engine", "controller", d.engine, {"simbody", "closed_form"},
-                          "integration: the Simbody model, or Eq. (19) in closed form (the reference it is checked against)"));
-  params.push_back({{"name", "train_cadences_spm"}, {"group", "fit"}, {"type", "number_list"}, {"default", d.train_cadences_spm},
-                    {"unit", "steps/min"}, {"min", cad_min}, {"max", cad_max}, {"max_items", 13},
-                    {"description", "cadence classes the adaptive map of Eq. (16) is fitted on; empty: every cadence"}});
-  return {{"parameters", params},
-          {"sweepable", SweepableParameters()},
-          {"summary_keys", SummaryKeys()}};
+  const auto table = sim_->Params();
+  return {{"parameters", table->Describe()}, {"sweepable", table->Sweepable()}, {"summary_keys", SummaryKeys()}};
 }
 
-SimRequest Service::ParseRequest(const json& body) const {
-  namespace rq = request;
-  SimRequest r = Defaults();
-  if (body.is_null()) return r;
-  rq::RequireObject(body, "");
-  rq::CheckFields(body, "", {"condition", "cadence_spm", "subject", "trial", "controller", "engine", "prosthesis", "gains",
-                             "train_cadences_spm"});
-  const Limits lim = ParameterLimits();
-  r.condition = rq::Choice(body, "", "condition", r.condition, {"steady", "initiation", "termination"});
-  r.cadence_spm = rq::Number(body, "", "cadence_spm", r.cadence_spm, 40, 200, "steps/min");
-  r.subject = rq::Choice(body, "", "subject", r.subject, Subjects());
-  r.trial = rq::String(body, "", "trial", r.trial);
-  r.controller = rq::Choice(body, "", "controller", r.controller, ControllerNames());
-  r.engine = rq::Choice(body, "", "engine", r.engine, {"simbody", "closed_form"});
-  if (auto it = body.find("prosthesis"); it != body.end() && !it->is_null()) {
-    rq::RequireObject(*it, "prosthesis");
-    rq::CheckFields(*it, "prosthesis", {"mass_kg", "com_from_knee_m", "inertia_kgm2", "length_m", "foot_length_m",
-                                        "foot_toe_spring_m", "foot_dorsiflexion_rad"});
-    // Absent keeps the default; null asks for the subject's value.
-    auto field = [&](const char* key, double current, const std::array<double, 2>& range, const char* unit) {
-      const auto f = it->find(key);
-      if (f != it->end() && f->is_null()) return kNaN;
-      return rq::Number(*it, "prosthesis", key, current, range[0], range[1], unit);
-    };
-    r.mass_kg = field("mass_kg", r.mass_kg, lim.mass_kg, "kg");
-    r.length_m = field("length_m", r.length_m, lim.length_m, "m");
-    r.com_from_knee_m = field("com_from_knee_m", r.com_from_knee_m, lim.com_m, "m");
-    r.inertia_kgm2 = field("inertia_kgm2", r.inertia_kgm2, lim.inertia_kgm2, "kg m^2");
-    r.foot_length_m = field("foot_length_m", r.foot_length_m, lim.foot_length_m, "m");
-    r.foot_toe_spring_m = field("foot_toe_spring_m", r.foot_toe_spring_m, lim.foot_toe_spring_m, "m");
-    r.foot_dorsiflexion_rad = rq::Number(*it, "prosthesis", "foot_dorsiflexion_rad", r.foot_dorsiflexion_rad,
-                                         lim.foot_dorsiflexion_rad[0], lim.foot_dorsiflexion_rad[1], "rad");
-    const double l3 = std::isnan(r.length_m) ? ProsthesisParams{}.length_m : r.length_m;
-    if (!std::isnan(r.com_from_knee_m) && r.com_from_knee_m > l3 && !std::isnan(r.length_m))
-      throw ApiError(400, "out_of_range", "prosthesis.com_from_knee_m",
-                     FormatNumber(r.com_from_knee_m) + " m is beyond the shank: allowed (0, length_m = " + FormatNumber(l3) + "] m");
-  }
-  if (auto it = body.find("gains"); it != body.end() && !it->is_null()) {
-    rq::RequireObject(*it, "gains");
-    rq::CheckFields(*it, "gains", {"kp", "kd", "kf"});
-    r.kp_Nm_rad = rq::Number(*it, "gains", "kp", r.kp_Nm_rad, lim.kp[0], lim.kp[1], "N m/rad");
-    r.kd_Nms_rad = rq::Number(*it, "gains", "kd", r.kd_Nms_rad, lim.kd[0], lim.kd[1], "N m s/rad");
-    r.kf_Nms_rad = rq::Number(*it, "gains", "kf", r.kf_Nms_rad, lim.kf[0], lim.kf[1], "N m s/rad");
-  }
-  if (auto it = body.find("train_cadences_spm"); it != body.end() && !it->is_null()) {
-    if (!it->is_array()) throw ApiError(400, "wrong_type", "train_cadences_spm", "expected an array of numbers in steps/min");
-    if (it->size() > 13) throw ApiError(400, "out_of_range", "train_cadences_spm", "at most 13 cadences");
-    std::set<double> cads;
-    for (size_t i = 0; i < it->size(); ++i) {
-      const json& v = (*it)[i];
-      const std::string f = "train_cadences_spm[" + std::to_string(i) + "]";
-      if (!v.is_number()) throw ApiError(400, "wrong_type", f, "expected a number in steps/min");
-      const double c = v.get<double>();
-      if (!std::isfinite(c)) throw ApiError(400, "not_finite", f, "must be a finite number");
-      if (c < 40 || c > 200) throw ApiError(400, "out_of_range", f, FormatNumber(c) + " is outside the allowed range [40, 200] steps/min");
-      cads.insert(c);
-    }
-    r.train_cadences_spm.assign(cads.begin(), cads.end());
-  }
-  try {
-    r.FitProsthesis().Validate();
-  } catch (const InputError& e) {
-    throw ApiError(400, "out_of_range", Join("prosthesis", e.field()), e.what());
-  }
-  return r;
+SimulateRequest Service::ParseRequest(const json& body) const {
+  return AsApi([&] { return sim_->Parse(body); });
 }
 
-std::shared_ptr<const ProcessedTrial> Service::ChooseTrial(const SimRequest& r) const {
-  if (!r.trial.empty()) {
-    auto t = FindTrial(r.trial);
-    if (!t) throw ApiError(404, "not_found", "trial", "no trial '" + r.trial + "' (see GET /api/trials)");
-    return t;
-  }
-  const Condition cond = ParseCondition(r.condition);
-  std::shared_lock lock(trials_mu_);
-  std::shared_ptr<const ProcessedTrial> best;
-  double best_d = 1e300;
-  for (const auto& e : trials_) {
-    const ProcessedTrial& t = *e.trial;
-    if (t.trial.subject != r.subject || t.trial.condition != cond || t.swings.empty()) continue;
-    const double c = TrialCadence(t);
-    const double d = std::isfinite(c) ? std::abs(c - r.cadence_spm) : 1e200;
-    if (d < best_d - 1e-9) best_d = d, best = e.trial;  // first (lowest repetition) wins ties
-  }
-  if (!best)
-    throw ApiError(404, "not_found", "subject",
-                   "no " + r.condition + " trial with a swing for subject '" + r.subject + "' (see GET /api/trials)");
-  return best;
-}
-
-std::shared_ptr<const Fit> Service::GetFit(const ProsthesisParams& p, const std::vector<double>& train) {
-  std::string key = Exact(p.mass_kg) + "|" + Exact(p.length_m) + "|" + Exact(p.com_from_knee_m) + "|" + Exact(p.inertia_kgm2) + "|";
-  for (double c : train) key += Exact(c) + ",";
-  return fits_.Get(key, [&] {
-    const auto t0 = std::chrono::steady_clock::now();
-    TrialLibrary sub;
-    const std::set<double> classes(train.begin(), train.end());
-    for (const auto& t : training_->trials) {
-      const bool steady_in = t.trial.condition == Condition::kSteady && (classes.empty() || classes.count(TrialCadenceClass(t)));
-      if (steady_in || t.trial.condition == Condition::kInitiation) sub.trials.push_back(t);
-    }
-    AnalysisOptions ao;
-    ao.prosthesis = p;
-    ao.train_cadences_spm = train;
-    ao.data_source = data_source_;
-    Fit f;
-    try {
-      f.maps = MakeFittedMaps(CalcAnalysis(sub, ao));
-    } catch (const InputError& e) {
-      throw ApiError(422, "fit_failed", e.field().empty() ? "train_cadences_spm" : e.field(),
-                     std::string("the knee maps cannot be fitted: ") + e.what());
-    }
-    f.fit_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    return f;
-  });
-}
+json Service::RequestJson(const SimulateRequest& r) const { return sim_->ToJson(r); }
 
 std::shared_ptr<const Run> Service::Simulate(const json& body) { return RunSimulation(ParseRequest(body)); }
 
@@ -369,8 +155,9 @@ json Service::RunSummary(const json& body) { return RunSimulation(ParseRequest(b
 
 std::shared_ptr<const Run> Service::FindRun(const std::string& id) const {
   auto r = runs_.Find(id);
-  if (!r) throw ApiError(404, "not_found", "run_id", "no run '" + id + "' (runs are kept in memory, the last " +
-                                                          std::to_string(runs_.capacity()) + ")");
+  if (!r)
+    throw ApiError(404, "not_found", "run_id",
+                   "no run '" + id + "' (runs are kept in memory, the last " + std::to_string(runs_.capacity()) + ")");
   return r;
 }
 
@@ -390,63 +177,120 @@ std::string Service::SeriesCsv(const Run& run) {
   return out.str();
 }
 
+std::shared_ptr<const Run> Service::RunSimulation(const SimulateRequest& r, bool store) {
+  const auto t_start = std::chrono::steady_clock::now();
+  const SimulationOutcome o = AsApi([&] { return sim_->Run(r); });
+  const SwingRun& sr = o.run;
+  if (sr.status == RunStatus::kInvalidInput) throw ApiError(400, "invalid_value", "gains", sr.message);
+  if (!sr.ok())
+    throw ApiError(422, "simulation_failed", "gains", std::string("the simulation ") + ToString(sr.status) + ": " + sr.message);
+  const ProcessedTrial& pt = *o.trial;
+  const SwingInputs& in = *o.inputs;
+
+  auto run = std::make_shared<Run>();
+  run->request = r;
+  run->trial_id = pt.trial.id;
+  run->summary = RunSummaryJson(sr.summary);
+  if (!store) return run;
+  run->id = runs_.NewId();
+  run->columns.push_back("t_since_toe_off_s");
+  run->series.emplace_back();
+  for (double t : sr.series.t_s) run->series.back().push_back(t - in.toe_off_s);
+  for (const auto& [name, col] : SeriesColumns(sr.series)) {
+    run->columns.push_back(name);
+    run->series.push_back(*col);
+  }
+  run->frames = MakeFrames(sr, in, pt.trial.id + "  " + ToString(r.controller));
+
+  json series = json::object();
+  for (size_t c = 0; c < run->columns.size(); ++c) {
+    json col = json::array();
+    for (double v : run->series[c]) col.push_back(JsonNumber(v));
+    series[run->columns[c]] = std::move(col);
+  }
+  const double sim_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  run->response_json =
+      json{{"run_id", run->id},
+           {"trial_id", run->trial_id},
+           {"subject", pt.trial.subject},
+           {"condition", ToString(pt.trial.condition)},
+           {"cadence_spm", JsonNumber(in.cadence_spm)},
+           {"swing_index", o.swing_index},
+           {"controller", ToString(r.controller)},
+           {"controller_source", sr.controller_source},
+           {"engine", ToString(r.engine)},
+           {"request", RequestJson(r)},
+           {"prosthesis", ResolvedProsthesisJson(sr.prosthesis)},
+           {"gains", {{"kp", sr.gains.kp_Nm_per_rad}, {"kd", sr.gains.kd_Nms_per_rad}, {"kf", sr.gains.kf_Nms_per_rad}}},
+           {"summary", run->summary},
+           {"events",
+            {{"toe_off_s", in.toe_off_s},
+             {"max_flexion_s", in.t1_s},
+             {"max_extension_velocity_s", in.t2_s},
+             {"heel_contact_s", in.heel_contact_s},
+             {"floor_contact_s", JsonNumber(sr.summary.floor_contact.t_s)}}},
+           {"frames", {{"t_begin_s", run->frames.t_begin_s()}, {"t_end_s", run->frames.t_end_s()}, {"time_column", "t_s"}}},
+           {"timing", {{"total_s", sim_s}, {"fit_s", o.fit_s}, {"integrator_steps", sr.num_steps}}},
+           {"notes", sr.notes},
+           {"series", series}}
+          .dump();
+  runs_.Put(run->id, run);
+  return run;
+}
+
 json Service::Sweep(const json& body) {
-  namespace rq = request;
-  rq::RequireObject(body, "");
-  rq::CheckFields(body, "", {"parameter", "values", "base"});
+  if (!body.is_object()) throw ApiError(400, "wrong_type", "", std::string("expected a JSON object, got ") + JsonTypeName(body));
+  for (auto it = body.begin(); it != body.end(); ++it)
+    if (it.key() != "parameter" && it.key() != "values" && it.key() != "base")
+      throw ApiError(400, "unknown_field", it.key(), "unknown field '" + it.key() + "' (allowed: base, parameter, values)");
+  const auto table = sim_->Params();
   const auto pit = body.find("parameter");
   if (pit == body.end() || pit->is_null()) throw ApiError(400, "missing_field", "parameter", "the parameter to sweep is required");
-  const std::vector<std::string>& kSweepable = SweepableParameters();
-  const std::string param = rq::Choice(body, "", "parameter", "", kSweepable);
+  const std::vector<std::string> sweepable = table->Sweepable();
+  if (!pit->is_string() || std::find(sweepable.begin(), sweepable.end(), pit->get<std::string>()) == sweepable.end()) {
+    std::string list;
+    for (const auto& n : sweepable) list += (list.empty() ? "" : ", ") + n;
+    throw ApiError(400, "out_of_range", "parameter", pit->dump() + " is not a sweepable parameter (allowed: " + list + ")");
+  }
+  const std::string param = pit->get<std::string>();
   const auto vit = body.find("values");
   if (vit == body.end() || !vit->is_array())
     throw ApiError(400, vit == body.end() ? "missing_field" : "wrong_type", "values", "expected an array of values");
   if (vit->empty() || vit->size() > opt_.max_sweep_values)
     throw ApiError(400, "out_of_range", "values",
                    "expected 1 to " + std::to_string(opt_.max_sweep_values) + " values, got " + std::to_string(vit->size()));
-  json base = body.value("base", json::object());
-  if (base.is_null()) base = json::object();
-  rq::RequireObject(base, "base");
-  // Every request is validated before any simulation runs.
-  std::vector<SimRequest> reqs;
-  const auto dot = param.find('.');
+  // The base once, typed; each value set on a copy of it (validated before any simulation runs).
+  const auto bit = body.find("base");
+  SimulateRequest base;
+  try {
+    base = sim_->Parse(bit == body.end() ? json::object() : *bit);
+  } catch (const InputError& e) {
+    throw ApiError(StatusOf(e), e.code(), e.field().empty() ? "base" : "base." + e.field(), e.message());
+  }
+  std::vector<SimulateRequest> reqs;
   for (size_t i = 0; i < vit->size(); ++i) {
-    json b = base;
-    if (dot == std::string::npos) {
-      b[param] = (*vit)[i];
-    } else {
-      const std::string group = param.substr(0, dot), key = param.substr(dot + 1);
-      if (!b.contains(group) || b[group].is_null()) b[group] = json::object();
-      if (!b[group].is_object()) throw ApiError(400, "wrong_type", "base." + group, "expected a JSON object");
-      b[group][key] = (*vit)[i];
-    }
-    try {
-      reqs.push_back(ParseRequest(b));
-    } catch (const ApiError& e) {
-      const std::string f = e.field() == param ? "values[" + std::to_string(i) + "]" : "base." + e.field();
-      throw ApiError(e.status(), e.code(), f, e.what());
-    }
-  }
-  // Fits first, one per distinct prosthesis (the cache makes repeats free), two at a time on
-  // helper threads; then the runs in order on this thread, whose physics model is already built.
-  {
-    std::vector<SimRequest> need;
-    std::set<std::string> seen;
-    for (const auto& q : reqs) {
-      if (q.controller != "adaptive" && q.controller != "fixed") continue;
-      const ProsthesisParams fp = q.FitProsthesis();
-      std::string key = Exact(fp.mass_kg) + Exact(fp.length_m) + Exact(fp.com_from_knee_m) + Exact(fp.inertia_kgm2);
-      for (double c : q.train_cadences_spm) key += "," + Exact(c);
-      if (seen.insert(key).second) need.push_back(q);
-    }
-    ParallelFor(need.size(), WorkerCount(0, need.size(), 2), [&](size_t i) {
+    const std::string field = "values[" + std::to_string(i) + "]";
+    SimulateRequest q = base;
+    AsApi([&] {
+      table->Set(q, param, (*vit)[i], field);
       try {
-        GetFit(need[i].FitProsthesis(), need[i].train_cadences_spm);
-      } catch (const std::exception&) {
-        // reported by the run below
+        ValidateSimulateRequest(q);
+      } catch (const InputError& e) {
+        throw InputError(e.field() == param ? field : e.field(), e.message(), e.code());
       }
+      return 0;
     });
+    reqs.push_back(std::move(q));
   }
+  // Fits first, one per distinct fit (the cache makes repeats free), two at a time on helper
+  // threads; then the runs in order on this thread, whose physics model is already built.
+  ParallelFor(reqs.size(), WorkerCount(0, reqs.size(), 2), [&](size_t i) {
+    try {
+      sim_->Maps(reqs[i]);
+    } catch (const std::exception&) {
+      // reported by the run below
+    }
+  });
   std::vector<json> results;
   for (size_t i = 0; i < reqs.size(); ++i) {
     json row = {{"value", (*vit)[i]}};
@@ -456,28 +300,26 @@ json Service::Sweep(const json& body) {
       row["trial_id"] = run->trial_id;
       row["summary"] = run->summary;
     } catch (const InputError& e) {
-      row["error"] = {{"code", "simulation_failed"}, {"message", e.what()}, {"field", e.field()}};
+      row["error"] = {{"code", e.code() == "invalid_value" ? "simulation_failed" : e.code()}, {"message", e.what()}, {"field", e.field()}};
     }
     results.push_back(std::move(row));
   }
-  std::string unit;
-  const json params = Parameters();
-  for (const auto& p : params["parameters"])
-    if (p["name"] == param && p["unit"].is_string()) unit = p["unit"].get<std::string>();
-  return {{"parameter", param}, {"unit", unit}, {"values", *vit}, {"results", results}, {"summary_keys", SummaryKeys()}};
+  const auto* entry = table->Find(param);
+  return {{"parameter", param},
+          {"unit", entry ? entry->spec.unit : ""},
+          {"values", *vit},
+          {"results", results},
+          {"summary_keys", SummaryKeys()}};
 }
 
 std::string Service::TrialsJsonText() const {
   std::lock_guard<std::mutex> lock(trials_json_mu_);
   if (trials_json_.empty()) {
     json trials = json::array();
-    {
-      std::shared_lock tl(trials_mu_);
-      for (const auto& e : trials_) {
-        json t = kneesim::TrialJson(*e.trial);
-        t["source"] = e.source;
-        trials.push_back(std::move(t));
-      }
+    for (const auto& e : sim_->Trials()) {
+      json t = kneesim::TrialJson(*e.trial);
+      t["source"] = e.source;
+      trials.push_back(std::move(t));
     }
     json errors = json::array();
     for (const auto& e : load_errors_) errors.push_back({{"source", e.source}, {"message", e.message}});
@@ -487,8 +329,7 @@ std::string Service::TrialsJsonText() const {
 }
 
 json Service::TrialJson(const std::string& id) const {
-  std::shared_lock lock(trials_mu_);
-  for (const auto& e : trials_)
+  for (const auto& e : sim_->Trials())
     if (e.trial->trial.id == id) {
       json t = kneesim::TrialJson(*e.trial);
       t["source"] = e.source;
@@ -527,24 +368,10 @@ json Service::AddDataset(const std::string& filename, const std::string& content
   }
   t.trial.id = fs::path(name).stem().string();
   t.trial.warnings.clear();
-  json out;
-  {
-    std::unique_lock lock(trials_mu_);
-    std::string id = t.trial.id;
-    for (int k = 2;; ++k) {
-      bool taken = false;
-      for (const auto& e : trials_) taken = taken || e.trial->trial.id == id;
-      if (!taken) break;
-      id = t.trial.id + "_" + std::to_string(k);
-    }
-    t.trial.id = id;
-    t.filtered.id = id;
-    auto p = std::make_shared<const ProcessedTrial>(std::move(t));
-    trials_.push_back({p, "upload"});
-    ++uploads_;
-    out = kneesim::TrialJson(*p);
-    out["source"] = "upload";
-  }
+  const auto stored = sim_->AddTrial(std::move(t), "upload");
+  ++uploads_;
+  json out = kneesim::TrialJson(*stored);
+  out["source"] = "upload";
   std::lock_guard<std::mutex> lock(trials_json_mu_);
   trials_json_.clear();
   return out;

@@ -57,20 +57,23 @@ function buildPanel() {
   refreshTrialChoices();
 }
 
+// One control per parameter of GET /api/parameters (physics' parameter table): its label, symbol
+// and unit as the table gives them; a parameter whose default is a rule shows "auto".
 function buildParam(p) {
   const div = document.createElement('div');
   div.className = 'param';
   div.dataset.name = p.name;
-  div.title = p.description;
+  div.title = p.description + (p.default_rule ? ` (auto: ${p.default_rule})` : '');
   const id = paramId(p.name);
   const unit = p.unit ? `<span class="unit">${p.unit}</span>` : '';
-  const short = p.name.split('.').pop();
-  div.innerHTML = `<label class="name" for="${id}"><span>${short}</span>${unit}</label>`;
+  const symbol = p.symbol ? ` <span class="symbol">${p.symbol}</span>` : '';
+  div.innerHTML = `<label class="name" for="${id}"><span>${p.label || p.name}</span>${symbol}${unit}</label>`;
   const row = document.createElement('div');
   row.className = 'row';
-  if (p.type === 'number') {
+  if (p.type === 'number' || p.type === 'integer') {
     const range = document.createElement('input');
-    range.type = 'range'; range.min = p.min; range.max = p.slider_max ?? p.max; range.step = p.step || 'any';
+    range.type = 'range';
+    range.min = p.slider_min ?? p.min; range.max = p.slider_max ?? p.max; range.step = p.step || 'any';
     range.value = p.default ?? p.typical;
     range.setAttribute('aria-label', p.name);
     const num = document.createElement('input');
@@ -86,24 +89,35 @@ function buildParam(p) {
     div.appendChild(row);
     const rng = document.createElement('div');
     rng.className = 'range';
-    rng.textContent = `${fmt(p.min)} – ${fmt(p.max)} ${p.unit || ''}${p.nullable ? ' · empty: auto' : ''} · ${p.description}`;
+    rng.textContent = `${p.allowed}${p.nullable ? ' · empty: auto' : ''} · ${p.description}`;
     div.appendChild(rng);
   } else if (p.type === 'choice' || p.name === 'trial') {
     const sel = document.createElement('select');
     sel.id = id;
+    if (p.nullable && p.name !== 'trial') sel.add(new Option('auto', ''));
     for (const c of p.choices || []) sel.add(new Option(p.descriptions && p.descriptions[c] ? `${c} — ${p.descriptions[c]}` : c, c));
-    sel.value = p.default;
+    sel.value = p.default ?? '';
     sel.addEventListener('change', () => {
-      onChange(p.name, sel.value);
+      onChange(p.name, sel.value === '' ? null : sel.value);
       if (p.name === 'subject' || p.name === 'condition') refreshTrialChoices();
     });
     row.appendChild(sel);
+    div.appendChild(row);
+  } else if (p.type === 'boolean') {
+    const box = document.createElement('input');
+    box.type = 'checkbox'; box.id = id; box.checked = Boolean(p.default);
+    box.addEventListener('change', () => onChange(p.name, box.checked));
+    row.appendChild(box);
     div.appendChild(row);
   } else {
     const inp = document.createElement('input');
     inp.type = 'text'; inp.id = id;
     inp.value = Array.isArray(p.default) ? p.default.join(', ') : (p.default ?? '');
-    inp.addEventListener('change', () => onChange(p.name, parseList(inp.value)));
+    if (p.nullable) inp.placeholder = Array.isArray(p.typical) ? `auto (${p.typical.join(', ')})` : 'auto';
+    inp.addEventListener('change', () => {
+      const text = inp.value.trim();
+      onChange(p.name, text === '' ? null : p.type === 'number_list' ? parseList(text) : text);
+    });
     row.appendChild(inp);
     div.appendChild(row);
   }
@@ -125,17 +139,20 @@ function refreshTrialChoices() {
   sel.add(new Option('auto (nearest cadence)', ''));
   const subject = state.values.subject, condition = state.values.condition;
   for (const t of state.trials) {
-    if (t.source === 'upload' || (t.subject === subject && t.condition === condition))
+    if (t.source === 'upload' || ((!subject || t.subject === subject) && t.condition === condition))
       sel.add(new Option(`${t.id}${t.cadence_spm ? ` · ${fmt(t.cadence_spm, 3)} spm` : ''}`, t.id));
   }
   sel.value = [...sel.options].some((o) => o.value === keep) ? keep : '';
   state.values.trial = sel.value;
 }
 
+// The body of POST /api/simulate: the values set, dotted names nested. The cadence picks among
+// steady trials only (initiation and termination trials are chosen by subject).
 function requestBody() {
   const body = {};
   for (const [name, v] of Object.entries(state.values)) {
-    if (v === null || v === undefined || (name === 'trial' && v === '')) continue;
+    if (v === null || v === undefined || v === '') continue;
+    if (name === 'cadence_spm' && state.values.condition && state.values.condition !== 'steady') continue;
     const parts = name.split('.');
     if (parts.length === 2) (body[parts[0]] = body[parts[0]] || {})[parts[1]] = v;
     else body[name] = v;

@@ -37,7 +37,7 @@ void BM_Sweep1000_JobQueueSqlite(benchmark::State& st) {
     for (const char* sfx : {"", "-wal", "-shm"}) std::filesystem::remove(db + sfx);
     JobStore store(db);
     JobManager jobs(
-        store, [&](const json& b) { return svc.ParseRequest(b).ToJson(); }, [&](const json& b) { return svc.RunSummary(b); }, 2);
+        store, [&](const json& b) { return svc.Validate(b); }, [&](const json& b) { return svc.RunSummary(b); }, 2);
     const int64_t id = jobs.Submit(kSpec)["job_id"];
     jobs.Wait(id);
     st.counters["runs"] = static_cast<double>(jobs.Get(id, false)["done"].get<int64_t>());
@@ -48,7 +48,7 @@ BENCHMARK(BM_Sweep1000_JobQueueSqlite)->Unit(benchmark::kSecond)->Iterations(1)-
 void BM_Sweep1000_PlainWorkers(benchmark::State& st) {
   Service& svc = Warm();
   const std::vector<json> bodies = ExpandBatchSpec(kSpec);
-  const ValidateFn validate = [&](const json& b) { return svc.ParseRequest(b).ToJson(); };
+  const ValidateFn validate = [&](const json& b) { return svc.Validate(b); };
   const SummaryFn run = [&](const json& b) { return svc.RunSummary(b); };
   for (auto _ : st) {
     std::atomic<size_t> next{0};

@@ -54,9 +54,15 @@ TEST(WebServer, ParametersHaveDefaultUnitRangeAndDescription) {
       EXPECT_GE(q["max"].get<double>(), def.get<double>()) << name;
     }
     if (q["type"] == "choice") {
+      // A choice defaults to one of its values, or to a stated rule (subject: every subject's trials).
       const auto& ch = q["choices"];
-      EXPECT_NE(std::find(ch.begin(), ch.end(), q["default"]), ch.end()) << name;
+      if (q["default"].is_null())
+        EXPECT_FALSE(q["default_rule"].get<std::string>().empty()) << name;
+      else
+        EXPECT_NE(std::find(ch.begin(), ch.end(), q["default"]), ch.end()) << name;
     }
+    // Every parameter says what is allowed, in words with the unit.
+    EXPECT_FALSE(q["allowed"].get<std::string>().empty()) << name;
   }
   for (const char* n : {"condition", "cadence_spm", "subject", "trial", "controller", "prosthesis.mass_kg",
                         "prosthesis.com_from_knee_m", "prosthesis.inertia_kgm2", "prosthesis.length_m",
@@ -98,7 +104,8 @@ TEST(WebServer, SimulateReturnsRunSummaryAndSeries) {
   EXPECT_GT(n, 20u);
   EXPECT_EQ(j["series"]["q3_rad"].size(), n);
   EXPECT_EQ(j["request"]["prosthesis"]["mass_kg"], 1.0);
-  EXPECT_EQ(j["request"]["controller"], Json(c->Get("/api/parameters"))["parameters"][4]["default"]);
+  for (const auto& q : Json(c->Get("/api/parameters"))["parameters"])
+    if (q["name"] == "controller") EXPECT_EQ(j["request"]["controller"], q["default"]);
   // The summary keys the parameters list.
   for (const auto& k : Json(c->Get("/api/parameters"))["summary_keys"]) EXPECT_TRUE(j["summary"].contains(k)) << k;
   // The stored run is the same.
@@ -382,7 +389,8 @@ TEST(WebServer, FootAlignmentSweepRaisesTheToe) {
   auto flat = c->Post("/api/simulate", json{{"subject", "S1"}, {"prosthesis", {{"foot_toe_spring_m", 0.0}}}}.dump(), kJson);
   ASSERT_EQ(flat->status, 200) << flat->body;
   EXPECT_LT(Json(flat)["summary"]["min_toe_clearance_m"].get<double>(), t0);
-  EXPECT_API_ERROR(Simulate(*c, {{"prosthesis", {{"foot_dorsiflexion_rad", 0.5}}}}), 400, "out_of_range",
+  // The range FootGeometry::Validate checks, [-0.5, 0.5] rad.
+  EXPECT_API_ERROR(Simulate(*c, {{"prosthesis", {{"foot_dorsiflexion_rad", 0.6}}}}), 400, "out_of_range",
                    "prosthesis.foot_dorsiflexion_rad");
   EXPECT_API_ERROR(Simulate(*c, {{"prosthesis", {{"foot_toe_spring_m", -0.01}}}}), 400, "out_of_range",
                    "prosthesis.foot_toe_spring_m");
@@ -525,8 +533,8 @@ TEST(WebServer, RunSummaryForBatchesStoresNothing) {
   const json a = service.RunSummary({{"prosthesis", {{"mass_kg", 2.0}}}});
   EXPECT_TRUE(a.contains("min_foot_clearance_m"));
   EXPECT_EQ(service.Health()["runs"]["stored"], 0);
-  EXPECT_EQ(service.ParseRequest(json::object()).ToJson()["prosthesis"]["mass_kg"], 1.0);
-  EXPECT_TRUE(service.ParseRequest(json::object()).ToJson()["prosthesis"]["length_m"].is_null());  // the subject's
+  EXPECT_EQ(service.Validate(json::object())["prosthesis"]["mass_kg"], 1.0);
+  EXPECT_TRUE(service.Validate(json::object())["prosthesis"]["length_m"].is_null());  // the subject's
   EXPECT_THROW(service.RunSummary({{"gains", {{"kp", -1}}}}), web::ApiError);
 }
 

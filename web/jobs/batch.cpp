@@ -1,5 +1,6 @@
 #include "web/jobs/batch.h"
 #include "core/error.h"
+#include "core/params.h"
 
 #include <cmath>
 #include <cstdio>
@@ -13,17 +14,6 @@ namespace kneesim::web {
 namespace {
 
 using nlohmann::json;
-
-// Merges patch into base, objects key by key, other values replaced.
-void MergeInto(json& base, const json& patch) {
-  for (auto it = patch.begin(); it != patch.end(); ++it) {
-    if (it->is_object() && base.contains(it.key()) && base[it.key()].is_object()) {
-      MergeInto(base[it.key()], *it);
-    } else {
-      base[it.key()] = *it;
-    }
-  }
-}
 
 double Round12(double v) {
   if (v == 0 || !std::isfinite(v)) return v;
@@ -109,20 +99,13 @@ std::vector<double> RangeValues(double from, double to, double step, const std::
   return v;
 }
 
-void SetDotted(json& body, const std::string& dotted, const json& value) {
-  json* node = &body;
-  size_t start = 0;
-  while (true) {
-    const size_t dot = dotted.find('.', start);
-    const std::string key = dotted.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
-    if (key.empty()) throw ApiError(400, "invalid_value", dotted, "empty part in the dotted parameter name");
-    if (dot == std::string::npos) {
-      (*node)[key] = value;
-      return;
+void MergeInto(json& base, const json& patch) {
+  for (auto it = patch.begin(); it != patch.end(); ++it) {
+    if (it->is_object() && base.contains(it.key()) && base[it.key()].is_object()) {
+      MergeInto(base[it.key()], *it);
+    } else {
+      base[it.key()] = *it;
     }
-    if (!node->contains(key) || !(*node)[key].is_object()) (*node)[key] = json::object();
-    node = &(*node)[key];
-    start = dot + 1;
   }
 }
 

@@ -25,8 +25,8 @@ std::vector<nlohmann::json> ExpandBatchSpec(const nlohmann::json& spec, size_t m
 // Values of {from, to, step} (to included within 1e-9 of a step), rounded to 12 significant digits.
 std::vector<double> RangeValues(double from, double to, double step, const std::string& field);
 
-// Sets body["a"]["b"] = value for the dotted name "a.b" (objects created as needed).
-void SetDotted(nlohmann::json& body, const std::string& dotted, const nlohmann::json& value);
+// Merges patch into base: objects key by key, other values replaced.
+void MergeInto(nlohmann::json& base, const nlohmann::json& patch);
 
 // Results of runs as CSV: one row per run, columns "run", the flattened parameters (dotted names),
 // the summary keys and "error"; runs in the given order. Shards of the same spec merge into one.

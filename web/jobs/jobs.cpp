@@ -69,10 +69,8 @@ json JobManager::Submit(const json& spec) {
   for (size_t i = 0; i < bodies.size(); ++i) {
     try {
       validate_(bodies[i]);
-    } catch (const ApiError& e) {
-      throw ApiError(e.status(), e.code(), e.field(), "run " + std::to_string(i) + ": " + e.what());
     } catch (const InputError& e) {
-      throw ApiError(400, "invalid_value", e.field(), "run " + std::to_string(i) + ": " + e.what());
+      throw ApiError(StatusOf(e), e.code(), e.field(), "run " + std::to_string(i) + ": " + e.what());
     }
   }
   const std::string name = spec.value("name", std::string());

@@ -1,8 +1,9 @@
-// Thread-safe bounded caches of the server: computed values by key (fits) with one computation per
+// Thread-safe bounded caches: computed values by key (fits, prepared swings) with one computation per
 // key however many requests ask at once, and the run store with ids.
 #pragma once
 
 #include <atomic>
+#include <cstdio>
 #include <cstdint>
 #include <functional>
 #include <future>
@@ -13,7 +14,7 @@
 #include <string>
 #include <utility>
 
-namespace kneesim::web {
+namespace kneesim {
 
 // Least-recently-used cache of values computed from a key. Concurrent requests for a missing key
 // wait for one computation; an exception thrown by the computation reaches every waiter and the
@@ -120,4 +121,4 @@ class RecordStore {
   std::list<std::string> order_;  // insertion order
 };
 
-}  // namespace kneesim::web
+}  // namespace kneesim

@@ -1,0 +1,289 @@
+#include "core/params.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <set>
+
+namespace kneesim {
+namespace {
+
+using nlohmann::json;
+
+std::string Join(const std::vector<std::string>& v, size_t max_chars = 400) {
+  std::string out;
+  for (const auto& x : v) out += (out.empty() ? "" : ", ") + x;
+  if (out.size() > max_chars) out = out.substr(0, max_chars) + ", ...";
+  return out;
+}
+
+std::string WithUnit(const std::string& text, const std::string& unit) { return unit.empty() ? text : text + " " + unit; }
+
+// A decimal number as written by a person: [+-]digits[.digits][e[+-]digits]; no hex, no inf/nan.
+bool ParseDecimal(const std::string& s, double& v) {
+  size_t i = 0, n = s.size();
+  if (i < n && (s[i] == '+' || s[i] == '-')) ++i;
+  size_t digits = 0;
+  while (i < n && std::isdigit(static_cast<unsigned char>(s[i]))) ++i, ++digits;
+  if (i < n && s[i] == '.') {
+    ++i;
+    while (i < n && std::isdigit(static_cast<unsigned char>(s[i]))) ++i, ++digits;
+  }
+  if (digits == 0) return false;
+  if (i < n && (s[i] == 'e' || s[i] == 'E')) {
+    ++i;
+    if (i < n && (s[i] == '+' || s[i] == '-')) ++i;
+    size_t e = 0;
+    while (i < n && std::isdigit(static_cast<unsigned char>(s[i]))) ++i, ++e;
+    if (e == 0) return false;
+  }
+  if (i != n) return false;
+  v = std::strtod(s.c_str(), nullptr);
+  return true;
+}
+
+std::string Trim(const std::string& s) {
+  const size_t a = s.find_first_not_of(" \t");
+  if (a == std::string::npos) return "";
+  return s.substr(a, s.find_last_not_of(" \t") - a + 1);
+}
+
+}  // namespace
+
+const char* ToString(ParamType t) {
+  switch (t) {
+    case ParamType::kNumber: return "number";
+    case ParamType::kInteger: return "integer";
+    case ParamType::kChoice: return "choice";
+    case ParamType::kText: return "string";
+    case ParamType::kNumberList: return "number_list";
+    case ParamType::kFlag: return "boolean";
+  }
+  return "?";
+}
+
+const char* JsonTypeName(const json& v) {
+  switch (v.type()) {
+    case json::value_t::null: return "null";
+    case json::value_t::boolean: return "a boolean";
+    case json::value_t::string: return "a string";
+    case json::value_t::array: return "an array";
+    case json::value_t::object: return "an object";
+    default: return "a number";
+  }
+}
+
+std::string ParamSpec::AllowedText() const {
+  switch (type) {
+    case ParamType::kNumber:
+    case ParamType::kInteger:
+    case ParamType::kNumberList: {
+      std::string r = std::string(min_exclusive ? "(" : "[") + FormatNumber(min) + ", " + FormatNumber(max) + "]";
+      if (type == ParamType::kInteger) r = "a whole number in " + r;
+      if (type == ParamType::kNumberList) {
+        std::string w;
+        for (const auto& [word, value] : words) w += (w.empty() ? "" : ", ") + ("\"" + word + "\"");
+        return "a list of numbers in " + WithUnit(r, unit) + (max_items ? " (at most " + std::to_string(max_items) + ")" : "") +
+               (w.empty() ? "" : ", or " + w);
+      }
+      return WithUnit(r, unit);
+    }
+    case ParamType::kChoice: return "one of: " + Join(choices);
+    case ParamType::kText: return "a string";
+    case ParamType::kFlag: return "true or false";
+  }
+  return "";
+}
+
+json ParamSpec::Describe() const {
+  json j = {{"name", name},         {"type", ToString(type)}, {"group", group},         {"label", label},
+            {"symbol", symbol},     {"unit", unit.empty() ? json(nullptr) : json(unit)}, {"description", description},
+            {"default", default_value}, {"sweepable", sweepable}, {"allowed", AllowedText()}};
+  if (!default_rule.empty()) j["default_rule"] = default_rule;
+  if (!typical.is_null()) j["typical"] = typical;
+  if (type == ParamType::kNumber || type == ParamType::kInteger || type == ParamType::kNumberList) {
+    j["min"] = std::isfinite(min) ? json(min) : json(nullptr);
+    j["max"] = std::isfinite(max) ? json(max) : json(nullptr);
+    if (min_exclusive) j["min_exclusive"] = true;
+  }
+  if (type == ParamType::kChoice) {
+    j["choices"] = choices;
+    if (!choice_descriptions.empty()) j["descriptions"] = choice_descriptions;
+  }
+  if (type == ParamType::kNumberList) {
+    json w = json::object();
+    for (const auto& [word, value] : words) w[word] = value;
+    j["words"] = w;
+    if (max_items) j["max_items"] = max_items;
+  }
+  j["nullable"] = !default_rule.empty();
+  if (!cli.empty()) j["cli"] = cli;
+  if (step > 0) j["step"] = step;
+  if (std::isfinite(slider_min)) j["slider_min"] = slider_min;
+  if (std::isfinite(slider_max)) j["slider_max"] = slider_max;
+  return j;
+}
+
+json ParamSpec::Check(const json& v, const std::string& field) const {
+  if (v.is_null()) return v;
+  auto number = [&](const json& x, const std::string& f) {
+    if (!x.is_number() || x.is_boolean())
+      throw InputError(f, "expected a number" + (unit.empty() ? std::string() : " in " + unit) + ", got " + JsonTypeName(x) +
+                              "; allowed " + AllowedText(), "wrong_type");
+    const double d = x.get<double>();
+    if (!std::isfinite(d)) throw InputError(f, "must be a finite number", "not_finite");
+    if ((min_exclusive ? !(d > min) : !(d >= min)) || !(d <= max))
+      throw InputError(f, WithUnit(FormatNumber(d), unit) + " is outside the allowed range " +
+                              std::string(min_exclusive ? "(" : "[") + FormatNumber(min) + ", " + FormatNumber(max) + "]" +
+                              (unit.empty() ? "" : " " + unit), "out_of_range");
+    return d;
+  };
+  switch (type) {
+    case ParamType::kNumber: return number(v, field);
+    case ParamType::kInteger: {
+      const double d = number(v, field);
+      if (d != std::floor(d)) throw InputError(field, "expected a whole number, got " + FormatNumber(d), "wrong_type");
+      return static_cast<long long>(d);
+    }
+    case ParamType::kFlag:
+      if (!v.is_boolean()) throw InputError(field, std::string("expected true or false, got ") + JsonTypeName(v), "wrong_type");
+      return v;
+    case ParamType::kText:
+      if (!v.is_string()) throw InputError(field, std::string("expected a string, got ") + JsonTypeName(v), "wrong_type");
+      return v;
+    case ParamType::kChoice: {
+      if (!v.is_string())
+        throw InputError(field, std::string("expected a string, got ") + JsonTypeName(v) + "; allowed " + AllowedText(),
+                         "wrong_type");
+      const std::string s = v.get<std::string>();
+      for (const auto& c : choices)
+        if (c == s) return v;
+      for (const auto& [alias, canonical] : aliases)
+        if (alias == s) return canonical;
+      throw InputError(field, "'" + s + "' is not " + AllowedText(), "out_of_range");
+    }
+    case ParamType::kNumberList: {
+      if (v.is_string()) {
+        for (const auto& [word, value] : words)
+          if (word == v.get<std::string>()) return value;
+      }
+      if (!v.is_array())
+        throw InputError(field, std::string("expected ") + AllowedText() + ", got " + JsonTypeName(v), "wrong_type");
+      if (max_items && v.size() > max_items)
+        throw InputError(field, std::to_string(v.size()) + " values; at most " + std::to_string(max_items), "out_of_range");
+      std::set<double> values;
+      for (size_t i = 0; i < v.size(); ++i) values.insert(number(v[i], field + "[" + std::to_string(i) + "]"));
+      return json(std::vector<double>(values.begin(), values.end()));
+    }
+  }
+  return v;
+}
+
+json ParamSpec::FromText(const std::string& text, const std::string& field) const {
+  const std::string t = Trim(text);
+  json v;
+  switch (type) {
+    case ParamType::kNumber:
+    case ParamType::kInteger: {
+      double d = 0;
+      if (!ParseDecimal(t, d))
+        throw InputError(field, "'" + t + "' is not a decimal number" + (unit.empty() ? "" : " in " + unit), "wrong_type");
+      v = d;
+      break;
+    }
+    case ParamType::kFlag:
+      if (t == "true" || t == "1" || t == "yes") v = true;
+      else if (t == "false" || t == "0" || t == "no") v = false;
+      else throw InputError(field, "'" + t + "' is not true or false", "wrong_type");
+      break;
+    case ParamType::kNumberList: {
+      for (const auto& [word, value] : words)
+        if (word == t) return value;
+      v = json::array();
+      size_t start = 0;
+      while (start <= t.size()) {
+        const size_t comma = t.find(',', start);
+        const std::string part = Trim(t.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
+        double d = 0;
+        if (!ParseDecimal(part, d))
+          throw InputError(field, "'" + part + "' is not a decimal number; expected " + AllowedText(), "wrong_type");
+        v.push_back(d);
+        if (comma == std::string::npos) break;
+        start = comma + 1;
+      }
+      break;
+    }
+    default: v = t;
+  }
+  return Check(v, field);
+}
+
+void SetDotted(json& body, const std::string& dotted, const json& value) {
+  json* node = &body;
+  size_t start = 0;
+  while (true) {
+    const size_t dot = dotted.find('.', start);
+    const std::string key = dotted.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
+    if (key.empty()) throw InputError(dotted, "empty part in the dotted parameter name", "invalid_value");
+    if (!node->is_object()) *node = json::object();
+    if (dot == std::string::npos) {
+      (*node)[key] = value;
+      return;
+    }
+    json& next = (*node)[key];
+    if (!next.is_object()) next = json::object();
+    node = &next;
+    start = dot + 1;
+  }
+}
+
+namespace {
+
+void Visit(const json& obj, const std::string& prefix, const std::vector<const ParamSpec*>& specs,
+           const std::function<void(size_t, const json&, const std::string&)>& f) {
+  if (!obj.is_object())
+    throw InputError(prefix, std::string("expected a JSON object, got ") + JsonTypeName(obj), "wrong_type");
+  for (auto it = obj.begin(); it != obj.end(); ++it) {
+    const std::string name = prefix.empty() ? it.key() : prefix + "." + it.key();
+    bool group = false, found = false;
+    for (size_t i = 0; i < specs.size(); ++i) {
+      if (specs[i]->name == name) {
+        f(i, it.value(), name);
+        found = true;
+        break;
+      }
+      if (specs[i]->name.compare(0, name.size() + 1, name + ".") == 0) group = true;
+    }
+    if (found) continue;
+    if (group) {
+      if (!it.value().is_null()) Visit(it.value(), name, specs, f);
+      continue;
+    }
+    // Unknown: list what this level allows.
+    std::set<std::string> allowed;
+    for (const ParamSpec* s : specs) {
+      if (!prefix.empty() && s->name.compare(0, prefix.size() + 1, prefix + ".") != 0) continue;
+      const std::string rest = prefix.empty() ? s->name : s->name.substr(prefix.size() + 1);
+      allowed.insert(rest.substr(0, rest.find('.')));
+    }
+    throw InputError(name,
+                     "unknown field '" + it.key() + "'" + (prefix.empty() ? "" : " in " + prefix) + " (allowed: " +
+                         Join(std::vector<std::string>(allowed.begin(), allowed.end())) + ")",
+                     "unknown_field");
+  }
+}
+
+}  // namespace
+
+void VisitParamBody(const json& body, const std::vector<const ParamSpec*>& specs,
+                    const std::function<void(size_t, const json&, const std::string&)>& f) {
+  Visit(body, "", specs, f);
+}
+
+InputError UnknownParamError(const std::string& name, const std::vector<const ParamSpec*>& specs) {
+  std::vector<std::string> names;
+  for (const ParamSpec* s : specs) names.push_back(s->name);
+  return InputError(name, "unknown parameter '" + name + "' (allowed: " + Join(names, 800) + ")", "unknown_field");
+}
+
+}  // namespace kneesim

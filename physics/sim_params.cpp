@@ -1,0 +1,349 @@
+#include "physics/sim_params.h"
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+#include "core/method/analysis.h"
+#include "physics/run_io.h"
+
+namespace kneesim {
+namespace {
+
+using nlohmann::json;
+
+// A number field of the request: NaN (a default rule) is null.
+json Num(double v) { return std::isnan(v) ? json(nullptr) : json(v); }
+double NumOr(const json& v, double fallback) { return v.is_null() ? fallback : v.get<double>(); }
+
+ParamSpec Spec(const char* name, ParamType type, const char* group, const char* label, const char* symbol, const char* unit,
+               const char* description) {
+  ParamSpec s;
+  s.name = name;
+  s.type = type;
+  s.group = group;
+  s.label = label;
+  s.symbol = symbol;
+  s.unit = unit;
+  s.description = description;
+  return s;
+}
+
+ParamSpec Range(ParamSpec s, double min, double max, double step, bool min_exclusive = false) {
+  s.min = min;
+  s.max = max;
+  s.step = step;
+  s.min_exclusive = min_exclusive;
+  return s;
+}
+
+// A prosthesis number that defaults to the subject's (a rule): null in the request.
+void AddProsthesisNumber(ParamTable<SimulateRequest>& t, ParamSpec s, double typical, const char* rule,
+                         double ProsthesisSettings::*field) {
+  s.typical = typical;
+  s.default_rule = rule;
+  s.sweepable = true;
+  t.Add(
+      std::move(s), [field](const SimulateRequest& r) { return Num(r.prepare.prosthesis.*field); },
+      [field](SimulateRequest& r, const json& v) { r.prepare.prosthesis.*field = NumOr(v, kNaN); });
+}
+
+}  // namespace
+
+const std::vector<ControllerInfo>& Controllers() {
+  static const std::vector<ControllerInfo> c = {
+      {ControllerKind::kAdaptive, "adaptive", "Eq. (16): cadence-adaptive map, A from the intact limbs' state at toe-off"},
+      {ControllerKind::kFixed, "fixed", "Eq. (14): a fixed map A, the one fitted on gait-initiation swings (paper IV-C3)"},
+      {ControllerKind::kTimed, "timed",
+       "conventional: the subject's recorded knee at 100 steps/min against time since toe-off"},
+      {ControllerKind::kEcho, "echo", "the intact side's knee over its previous swing, replayed from toe-off"},
+      {ControllerKind::kReplay, "replay", "the knee prescribed to the recorded knee (no controller: checks the geometry)"},
+  };
+  return c;
+}
+
+std::vector<std::string> SummaryKeys() {
+  std::vector<std::string> keys;
+  const json empty = RunSummaryJson(SwingSummary{});  // items() must not outlive the object it iterates
+  for (const auto& [k, v] : empty.items()) keys.push_back(k);
+  return keys;
+}
+
+SimulateContext MakeSimulateContext(const std::vector<const ProcessedTrial*>& trials,
+                                    const std::vector<double>& default_train, Engine default_engine) {
+  SimulateContext c;
+  std::set<std::string> seen;
+  double lo = 1e300, hi = -1e300;
+  for (const ProcessedTrial* t : trials) {
+    if (seen.insert(t->trial.subject).second) c.subjects.push_back(t->trial.subject);
+    const double cad = TrialCadence(*t);
+    if (std::isfinite(cad)) lo = std::min(lo, cad), hi = std::max(hi, cad);
+  }
+  std::sort(c.subjects.begin(), c.subjects.end());
+  if (lo <= hi) {
+    // Whole steps/min outside the data's cadences by the tolerance: a value in the range may still
+    // have no trial near it (a gap between cadence classes), which SelectTrial reports.
+    c.cadence_min_spm = std::floor(lo - kCadenceToleranceSpm);
+    c.cadence_max_spm = std::ceil(hi + kCadenceToleranceSpm);
+  }
+  c.default_train_cadences_spm = default_train;
+  c.default_engine = default_engine;
+  return c;
+}
+
+ParamTable<SimulateRequest> MakeSimulateParams(const SimulateContext& ctx) {
+  ParamTable<SimulateRequest> t;
+  using P = ParamType;
+  const SimulateRequest d;  // the typed defaults
+
+  // ---- walking: which trial and swing
+  {
+    ParamSpec s = Spec("condition", P::kChoice, "walking", "walking condition", "", "",
+                       "steady walking (cadence change, paper IV-C1), initiation (the first step, IV-C3) or "
+                       "termination (the last step, IV-C2)");
+    s.choices = {"steady", "initiation", "termination"};
+    s.default_value = "steady";
+    s.sweepable = true;
+    s.cli = "--condition";
+    t.Add(std::move(s), [](const SimulateRequest& r) { return json(ToString(r.condition)); },
+          [](SimulateRequest& r, const json& v) { r.condition = ParseCondition(v.get<std::string>()); });
+  }
+  {
+    ParamSpec s = Range(Spec("cadence_spm", P::kNumber, "walking", "cadence", "", "steps/min",
+                             "cadence of the walk: picks the trial of the condition (and subject) nearest it, which must "
+                             "be within 2.5 steps/min"),
+                        ctx.cadence_min_spm, ctx.cadence_max_spm, 1);
+    s.default_rule = "100 steps/min for steady walking; for initiation and termination, the first trial";
+    s.typical = 100;
+    s.sweepable = true;
+    s.cli = "--cadence-spm";
+    t.Add(std::move(s), [](const SimulateRequest& r) { return Num(r.cadence_spm); },
+          [](SimulateRequest& r, const json& v) { r.cadence_spm = NumOr(v, kNaN); });
+  }
+  {
+    ParamSpec s = Spec("subject", P::kChoice, "walking", "subject", "", "",
+                       "whose intact-limb motion drives the swing");
+    s.choices = ctx.subjects;
+    s.default_rule = "every subject's trials compete; the nearest cadence wins (the first in the library on ties)";
+    s.sweepable = true;
+    s.cli = "--subject";
+    t.Add(std::move(s), [](const SimulateRequest& r) { return r.subject.empty() ? json(nullptr) : json(r.subject); },
+          [](SimulateRequest& r, const json& v) { r.subject = v.is_null() ? "" : v.get<std::string>(); });
+  }
+  {
+    ParamSpec s = Spec("trial", P::kText, "walking", "trial", "", "", "a trial id from GET /api/trials or `kneesim trials`");
+    s.default_rule = "chosen by condition, cadence and subject";
+    s.cli = "--trial";
+    t.Add(std::move(s), [](const SimulateRequest& r) { return r.trial_id.empty() ? json(nullptr) : json(r.trial_id); },
+          [](SimulateRequest& r, const json& v) { r.trial_id = v.is_null() ? "" : v.get<std::string>(); });
+  }
+  {
+    ParamSpec s = Range(Spec("swing", P::kInteger, "walking", "swing", "", "",
+                             "which prosthetic-side swing of the trial, counted from 0"),
+                        0, 1000, 1);
+    s.default_rule = "the condition's: the first for steady walking and initiation, the last for termination "
+                     "(kneesim simulate without --swing runs every swing)";
+    s.cli = "--swing";
+    t.Add(std::move(s), [](const SimulateRequest& r) { return r.swing < 0 ? json(nullptr) : json(r.swing); },
+          [](SimulateRequest& r, const json& v) { r.swing = v.is_null() ? -1 : v.get<int>(); });
+  }
+
+  // ---- controller
+  {
+    ParamSpec s = Spec("controller", P::kChoice, "controller", "knee controller", "", "",
+                       "what gives the desired knee q3d that Eq. (21) tracks");
+    for (const ControllerInfo& c : Controllers()) {
+      s.choices.push_back(c.name);
+      s.choice_descriptions[c.name] = c.description;
+    }
+    s.default_value = ToString(d.controller);
+    s.sweepable = true;
+    s.cli = "--controller";
+    t.Add(std::move(s), [](const SimulateRequest& r) { return json(ToString(r.controller)); },
+          [](SimulateRequest& r, const json& v) { r.controller = ParseControllerKind(v.get<std::string>()); });
+  }
+  {
+    ParamSpec s = Spec("engine", P::kChoice, "controller", "integration", "", "",
+                       "the Simbody model, or Eq. (19) in closed form (the reference the model is checked against)");
+    s.choices = {"simbody", "closed_form"};
+    s.aliases = {{"closed-form", "closed_form"}};
+    s.default_value = ToString(ctx.default_engine);
+    s.sweepable = true;
+    s.cli = "--engine";
+    t.Add(std::move(s), [](const SimulateRequest& r) { return json(ToString(r.engine)); },
+          [](SimulateRequest& r, const json& v) { r.engine = ParseEngine(v.get<std::string>()); });
+  }
+  {
+    ParamSpec s = Spec("stance", P::kChoice, "controller", "stance-leg model", "", "",
+                       "rollover (link 1 on a rocker fitted to the hip height), fixed-pivot (a pin fitted the same "
+                       "way), ankle (the naive chain: a pin under the ankle marker)");
+    s.choices = {"rollover", "fixed-pivot", "ankle"};
+    s.default_value = ToString(d.prepare.stance);
+    s.sweepable = true;
+    s.cli = "--stance";
+    t.Add(std::move(s), [](const SimulateRequest& r) { return json(ToString(r.prepare.stance)); },
+          [](SimulateRequest& r, const json& v) { r.prepare.stance = ParseStanceModel(v.get<std::string>()); });
+  }
+  {
+    ParamSpec s = Spec("timed_trial", P::kText, "controller", "timed template", "", "",
+                       "trial whose first swing is the timed controller's template");
+    s.default_rule = "the subject's steady trial nearest 100 steps/min";
+    s.cli = "--timed-trial";
+    t.Add(std::move(s),
+          [](const SimulateRequest& r) { return r.timed_trial_id.empty() ? json(nullptr) : json(r.timed_trial_id); },
+          [](SimulateRequest& r, const json& v) { r.timed_trial_id = v.is_null() ? "" : v.get<std::string>(); });
+  }
+  {
+    ParamSpec s = Spec("lock", P::kFlag, "controller", "lock at full extension", "", "",
+                       "the knee locks mechanically when it reaches full extension (q3 = 2 pi)");
+    s.default_value = d.settings.lock;
+    s.cli = "--no-lock";
+    s.cli_flag_value = false;
+    t.Add(std::move(s), [](const SimulateRequest& r) { return json(r.settings.lock); },
+          [](SimulateRequest& r, const json& v) { r.settings.lock = v.get<bool>(); });
+  }
+
+  // ---- prosthesis (link 3 and its foot). Ranges as ProsthesisParams::Validate and
+  // FootGeometry::Validate check them; the rules as ResolveProsthesis applies them.
+  {
+    ParamSpec s = Range(Spec("prosthesis.mass_kg", P::kNumber, "prosthesis", "prosthesis mass", "m3", "kg",
+                             "mass of the prosthetic shank and foot (Table I: 1 kg)"),
+                        0.05, 20, 0.05);
+    s.default_value = kTableIMass_kg;
+    s.slider_min = 0.3;
+    s.slider_max = 6;
+    s.sweepable = true;
+    s.cli = "--prosthesis-mass-kg";
+    t.Add(std::move(s),
+          [](const SimulateRequest& r) {
+            const double m = r.prepare.prosthesis.mass_kg;
+            return json(std::isnan(m) ? kTableIMass_kg : m);
+          },
+          [](SimulateRequest& r, const json& v) { r.prepare.prosthesis.mass_kg = NumOr(v, kTableIMass_kg); });
+  }
+  {
+    ParamSpec s = Range(Spec("prosthesis.length_m", P::kNumber, "prosthesis", "prosthesis length", "l3", "m",
+                             "knee axis to sole"),
+                        0.1, 1.2, 0.005);
+    s.cli = "--prosthesis-length-m";
+    s.slider_min = 0.3;
+    s.slider_max = 0.7;
+    AddProsthesisNumber(t, std::move(s), kTableILength_m,
+                        "the intact side's knee axis to sole (knee-ankle length + ankle height) when the trial measures "
+                        "it, else Table I's 0.501 m scaled with stature",
+                        &ProsthesisSettings::length_m);
+  }
+  {
+    ParamSpec s = Range(Spec("prosthesis.com_from_knee_m", P::kNumber, "prosthesis", "centre of mass from the knee", "lg3",
+                             "m", "knee axis to the centre of mass of the shank and foot, at most the length"),
+                        0, 1.2, 0.005, /*min_exclusive=*/true);
+    s.cli = "--prosthesis-com-m";
+    s.slider_min = 0.1;
+    s.slider_max = 0.6;
+    AddProsthesisNumber(t, std::move(s), kTableIComFromKnee_m, "0.848 l3 (Table I's proportion)",
+                        &ProsthesisSettings::com_from_knee_m);
+  }
+  {
+    ParamSpec s = Range(Spec("prosthesis.inertia_kgm2", P::kNumber, "prosthesis", "moment of inertia", "I3", "kg m^2",
+                             "about the centre of mass"),
+                        0, 5, 0.001);
+    s.cli = "--prosthesis-inertia-kgm2";
+    s.slider_min = 0;
+    s.slider_max = 0.1;
+    AddProsthesisNumber(t, std::move(s), kTableIInertia_kgm2, "0.0238 (l3 / 0.501 m)^2 kg m^2 (Table I's proportion)",
+                        &ProsthesisSettings::inertia_kgm2);
+  }
+  {
+    ParamSpec s = Range(Spec("prosthesis.foot_length_m", P::kNumber, "prosthesis", "foot length", "", "m",
+                             "heel end to toe end of the prosthetic foot"),
+                        0.05, 0.5, 0.005);
+    s.cli = "--foot-length-m";
+    s.slider_min = 0.18;
+    s.slider_max = 0.32;
+    AddProsthesisNumber(t, std::move(s), 0.258, "the subject's foot (de Leva, for the stature)",
+                        &ProsthesisSettings::foot_length_m);
+  }
+  {
+    ParamSpec s = Range(Spec("prosthesis.foot_toe_spring_m", P::kNumber, "prosthesis", "toe spring", "", "m",
+                             "toe end above the flat sole (the forefoot rises from the ball, at 72.5 % of the length); at "
+                             "most half the foot height"),
+                        0, 0.125, 0.001);
+    s.cli = "--foot-toe-spring-m";
+    s.slider_max = 0.03;
+    AddProsthesisNumber(t, std::move(s), 0.015, "5.8 % of the foot length (15 mm on a 0.258 m foot)",
+                        &ProsthesisSettings::foot_toe_spring_m);
+  }
+  {
+    ParamSpec s = Range(Spec("prosthesis.foot_dorsiflexion_rad", P::kNumber, "prosthesis", "foot dorsiflexion", "", "rad",
+                             "alignment: the sole turned toe-up about its point under the shank axis (0: perpendicular to "
+                             "the shank)"),
+                        -0.5, 0.5, 0.01);
+    s.default_value = 0.0;
+    s.slider_min = -0.2;
+    s.slider_max = 0.3;
+    s.sweepable = true;
+    s.cli = "--foot-dorsiflexion-rad";
+    t.Add(std::move(s),
+          [](const SimulateRequest& r) {
+            const double a = r.prepare.prosthesis.foot_dorsiflexion_rad;
+            return json(std::isnan(a) ? 0.0 : a);
+          },
+          [](SimulateRequest& r, const json& v) { r.prepare.prosthesis.foot_dorsiflexion_rad = NumOr(v, 0.0); });
+  }
+
+  // ---- gains of Eqs. (20), (21); ranges as KneeGains::Validate checks them.
+  auto gain = [&](const char* name, const char* label, const char* symbol, const char* unit, double max, double slider_max,
+                  double step, const char* cli, double KneeGains::*field, const char* desc) {
+    ParamSpec s = Range(Spec(name, P::kNumber, "gains", label, symbol, unit, desc), 0, max, step);
+    s.default_value = d.settings.gains.*field;
+    s.slider_max = slider_max;
+    s.sweepable = true;
+    s.cli = cli;
+    t.Add(std::move(s), [field](const SimulateRequest& r) { return json(r.settings.gains.*field); },
+          [field](SimulateRequest& r, const json& v) { r.settings.gains.*field = v.get<double>(); });
+  };
+  gain("gains.kp", "proportional gain", "K_p", "N m/rad", 1e4, 400, 1, "--kp", &KneeGains::kp_Nm_per_rad,
+       "proportional gain of the knee servo, Eq. (21)");
+  gain("gains.kd", "derivative gain", "K_d", "N m s/rad", 1e3, 40, 0.1, "--kd", &KneeGains::kd_Nms_per_rad,
+       "derivative gain of the knee servo, Eq. (21)");
+  gain("gains.kf", "extension damping", "K_f", "N m s/rad", 1e3, 300, 1, "--kf", &KneeGains::kf_Nms_per_rad,
+       "damping that stops extension beyond a straight knee, Eq. (20)");
+
+  // ---- the fit of the maps
+  {
+    ParamSpec s = Range(Spec("train_cadences_spm", P::kNumberList, "fit", "training cadences", "", "steps/min",
+                             "cadence classes the adaptive map of Eq. (16) is fitted on"),
+                        ctx.cadence_min_spm, ctx.cadence_max_spm, 1);
+    s.words = {{"auto", nullptr}, {"all", json::array()}};
+    s.default_rule = "the paper's 85, 100, 115, 130 when the data has steady swings at each, else every class from "
+                     "85 steps/min up (\"all\": every class)";
+    s.typical = ctx.default_train_cadences_spm;
+    s.max_items = 64;
+    s.cli = "--train-cadences";
+    t.Add(std::move(s),
+          [](const SimulateRequest& r) { return r.train_cadences_spm ? json(*r.train_cadences_spm) : json(nullptr); },
+          [](SimulateRequest& r, const json& v) {
+            if (v.is_null())
+              r.train_cadences_spm.reset();
+            else
+              r.train_cadences_spm = v.get<std::vector<double>>();
+          });
+  }
+  return t;
+}
+
+void ValidateSimulateRequest(const SimulateRequest& r) {
+  const ProsthesisSettings& p = r.prepare.prosthesis;
+  if (!std::isnan(p.com_from_knee_m) && !std::isnan(p.length_m) && p.com_from_knee_m > p.length_m)
+    throw InputError("prosthesis.com_from_knee_m",
+                     FormatNumber(p.com_from_knee_m) + " m is beyond the shank: allowed (0, length_m = " +
+                         FormatNumber(p.length_m) + "] m",
+                     "out_of_range");
+  try {
+    r.settings.Validate();
+  } catch (const InputError& e) {
+    throw InputError(e.field().rfind("k", 0) == 0 ? "gains." + e.field() : e.field(), e.message(), "out_of_range");
+  }
+}
+
+}  // namespace kneesim
