@@ -78,7 +78,7 @@ nlohmann::json ParamOptions::Body(const std::vector<const ParamSpec*>& specs, bo
       SetDotted(body, s->name, it->second.text);
       continue;
     }
-    SetDotted(body, s->name, s->FromText(it->second.text, s->cli));
+    SetDotted(body, s->name, s->FromText(it->second.text, s->name));  // errors as the REST API words them
   }
   return body;
 }

@@ -141,6 +141,7 @@ ParamTable<SimulateRequest> MakeSimulateParams(const SimulateContext& ctx) {
     ParamSpec s = Range(Spec("swing", P::kInteger, "walking", "swing", "", "",
                              "which prosthetic-side swing of the trial, counted from 0"),
                         0, 1000, 1);
+    s.slider_max = 5;
     s.default_rule = "the condition's: the first for steady walking and initiation, the last for termination "
                      "(kneesim simulate without --swing runs every swing)";
     s.cli = "--swing";

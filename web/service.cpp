@@ -181,7 +181,14 @@ std::shared_ptr<const Run> Service::RunSimulation(const SimulateRequest& r, bool
   const auto t_start = std::chrono::steady_clock::now();
   const SimulationOutcome o = AsApi([&] { return sim_->Run(r); });
   const SwingRun& sr = o.run;
-  if (sr.status == RunStatus::kInvalidInput) throw ApiError(400, "invalid_value", "gains", sr.message);
+  // A controller that this swing cannot supply (echo without an intact-side swing before it): the
+  // run's message, which names the field.
+  if (sr.status == RunStatus::kInvalidInput) {
+    const size_t colon = sr.message.find(": ");
+    const bool named = colon != std::string::npos && sr.message.find(' ') > colon;
+    throw ApiError(422, "unusable", named ? sr.message.substr(0, colon) : "controller",
+                   named ? sr.message.substr(colon + 2) : sr.message);
+  }
   if (!sr.ok())
     throw ApiError(422, "simulation_failed", "gains", std::string("the simulation ") + ToString(sr.status) + ": " + sr.message);
   const ProcessedTrial& pt = *o.trial;

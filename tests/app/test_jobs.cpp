@@ -146,8 +146,14 @@ TEST(Jobs, RestEndToEndWithCancellation) {
   auto del = c.Delete(("/api/jobs/" + std::to_string(big)).c_str());
   ASSERT_TRUE(del);
   EXPECT_EQ(del->status, 200) << del->body;
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));
-  const json after = Get(c, "/api/jobs/" + std::to_string(big));
+  // Runs in progress at the cancel finish and are kept; wait for them (in_flight 0), then nothing
+  // more may be done.
+  json after = Get(c, "/api/jobs/" + std::to_string(big));
+  for (int i = 0; i < 600 && after["in_flight"].get<int>() > 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    after = Get(c, "/api/jobs/" + std::to_string(big));
+  }
+  EXPECT_EQ(after["in_flight"], 0);
   EXPECT_EQ(after["status"], "cancelled");
   EXPECT_LT(after["done"].get<int>(), after["total"].get<int>());
   std::this_thread::sleep_for(std::chrono::milliseconds(500));

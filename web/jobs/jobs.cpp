@@ -137,6 +137,8 @@ json JobManager::Get(int64_t job, bool with_results) const {
     std::lock_guard<std::mutex> lock(mu_);
     auto it = resumed_.find(job);
     j["resumed"] = it == resumed_.end() ? 0 : it->second;
+    auto f = in_flight_.find(job);
+    j["in_flight"] = f == in_flight_.end() ? 0 : f->second;  // runs being computed now (a cancel lets them finish)
   }
   if (with_results) j["results"] = store_.Results(job);
   return j;

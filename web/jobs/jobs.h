@@ -39,7 +39,8 @@ class JobManager {
   // (400 naming the field and the run, 413 with the count for too many runs).
   nlohmann::json Submit(const nlohmann::json& spec);
   nlohmann::json List() const;
-  // {job_id, name, status, done, total, failed_runs, resumed, results (outputs so far, in run order)}.
+  // {job_id, name, status, done, total, failed_runs, resumed, in_flight (runs being computed),
+  // results (outputs so far, in run order)}.
   nlohmann::json Get(int64_t job, bool with_results = true) const;
   std::vector<nlohmann::json> Results(int64_t job) const;
   // Cancels a queued or running job (runs in progress finish and are kept); ApiError 404/409.
