@@ -69,5 +69,6 @@ void AddSimulateCommand(CLI::App& app, int& exit_code);  // app/cmd_simulate.cpp
 void AddReproduceCommand(CLI::App& app, int& exit_code); // app/cmd_reproduce.cpp
 void AddServeCommand(CLI::App& app, int& exit_code);    // app/cmd_serve.cpp
 void AddBatchCommand(CLI::App& app, int& exit_code);    // app/cmd_batch.cpp
+void AddStudyCommand(CLI::App& app, int& exit_code);    // app/cmd_study.cpp
 
 }  // namespace kneesim::app

@@ -14,7 +14,7 @@ int Run(int argc, char** argv) {
   app.set_version_flag("--version", "kneesim 0.1.0");
   int exit_code = 0;
   for (CommandAdder add : {&AddTrialsCommand, &AddStatesCommand, &AddAnalyzeCommand, &AddSimulateCommand,
-                             &AddReproduceCommand, &AddServeCommand, &AddBatchCommand})
+                             &AddReproduceCommand, &AddServeCommand, &AddBatchCommand, &AddStudyCommand})
     add(app, exit_code);
   try {
     app.parse(argc, argv);  // runs the chosen sub-command's callback

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <set>
 
@@ -284,6 +285,85 @@ InputError UnknownParamError(const std::string& name, const std::vector<const Pa
   std::vector<std::string> names;
   for (const ParamSpec* s : specs) names.push_back(s->name);
   return InputError(name, "unknown parameter '" + name + "' (allowed: " + Join(names, 800) + ")", "unknown_field");
+}
+
+std::vector<double> RangeValues(double from, double to, double step, const std::string& field) {
+  if (!(step > 0)) throw InputError(field + ".step", "must be > 0, got " + FormatNumber(step), "out_of_range");
+  if (!(to >= from))
+    throw InputError(field + ".to", "must be >= from (" + FormatNumber(from) + "), got " + FormatNumber(to), "out_of_range");
+  std::vector<double> v;
+  const long n = static_cast<long>(std::floor((to - from) / step + 1e-9)) + 1;
+  for (long i = 0; i < n; ++i) {
+    double x = from + static_cast<double>(i) * step;
+    if (x != 0 && std::isfinite(x)) {  // 12 significant digits: 0.1 + 2 * 0.1 reads as 0.3
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%.12g", x);
+      x = std::strtod(buf, nullptr);
+    }
+    v.push_back(x);
+  }
+  return v;
+}
+
+std::string FormatCount(double n) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.0f", n);
+  return buf;
+}
+
+std::vector<json> ValueList(const json& axis, const std::string& field, size_t max_values) {
+  std::vector<json> out;
+  if (axis.is_array()) {
+    if (axis.empty()) throw InputError(field, "needs at least one value", "invalid_value");
+    for (const auto& v : axis) out.push_back(v);
+    return out;
+  }
+  if (axis.is_object()) {
+    for (auto it = axis.begin(); it != axis.end(); ++it)
+      if (it.key() != "from" && it.key() != "to" && it.key() != "step")
+        throw InputError(field + "." + it.key(), "a range has only from, to and step", "unknown_field");
+    for (const char* k : {"from", "to", "step"})
+      if (!axis.contains(k)) throw InputError(field + "." + k, "a range needs from, to and step", "missing_field");
+    auto finite = [&](const char* k) {
+      const json& v = axis[k];
+      if (!v.is_number()) throw InputError(field + "." + k, "must be a number", "wrong_type");
+      const double d = v.get<double>();
+      if (!std::isfinite(d)) throw InputError(field + "." + k, "must be a finite number", "not_finite");
+      return d;
+    };
+    const double from = finite("from"), to = finite("to"), step = finite("step");
+    const double n = step > 0 ? std::floor((to - from) / step + 1e-9) + 1 : 0;
+    if (n > static_cast<double>(max_values))
+      throw InputError(field, "the range has " + FormatCount(n) + " values; at most " + std::to_string(max_values) + " runs",
+                       "too_many_runs");
+    for (double v : RangeValues(from, to, step, field)) out.push_back(v);
+    return out;
+  }
+  throw InputError(field, "a list of values or {\"from\", \"to\", \"step\"}", "wrong_type");
+}
+
+void FlattenJson(const json& j, const std::string& prefix, std::map<std::string, json>& out) {
+  if (j.is_object()) {
+    for (auto it = j.begin(); it != j.end(); ++it) FlattenJson(*it, prefix.empty() ? it.key() : prefix + "." + it.key(), out);
+  } else {
+    out[prefix] = j;
+  }
+}
+
+std::string CsvCell(const json& v) {
+  if (v.is_null()) return "";
+  if (v.is_number_float()) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.10g", v.get<double>());
+    return buf;
+  }
+  std::string s = v.is_string() ? v.get<std::string>() : v.dump();
+  if (s.find_first_of(",\"\n\r") != std::string::npos) {
+    std::string q = "\"";
+    for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+    return q + "\"";
+  }
+  return s;
 }
 
 }  // namespace kneesim

@@ -159,6 +159,22 @@ class ParamTable {
   std::vector<Entry> entries_;
 };
 
+// ---- Lists of values (grids, sweeps) and flat tables (CSV) --------------------------------------
+
+// Values of {from, to, step} (to included within 1e-9 of a step), rounded to 12 significant digits.
+// Throws InputError naming field + ".step" (not > 0) or field + ".to" (below from).
+std::vector<double> RangeValues(double from, double to, double step, const std::string& field);
+// The values of a non-empty list, or of a {"from", "to", "step"} range. Throws InputError naming the
+// field (code "too_many_runs" with the count when a range has more than max_values).
+std::vector<nlohmann::json> ValueList(const nlohmann::json& axis, const std::string& field, size_t max_values);
+// A count as an integer ("1000000001", not "1e+09").
+std::string FormatCount(double n);
+// Leaves of nested objects by dotted name ({"a": {"b": 1}} -> "a.b": 1); arrays are leaves.
+void FlattenJson(const nlohmann::json& j, const std::string& prefix, std::map<std::string, nlohmann::json>& out);
+// A JSON value as one CSV cell: empty for null, numbers with 10 significant digits, strings quoted
+// when they hold a comma, a quote or a line break.
+std::string CsvCell(const nlohmann::json& v);
+
 // "a JSON object", "a number", ... for messages.
 const char* JsonTypeName(const nlohmann::json& v);
 

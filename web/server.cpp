@@ -28,6 +28,7 @@
 #include "web/api_error.h"
 #include "web/render/frames.h"
 #include "web/render/render.h"
+#include "web/jobs/studies.h"
 
 #ifndef KNEESIM_UI_DIR
 #define KNEESIM_UI_DIR ""
@@ -105,8 +106,8 @@ void Guard(httplib::Response& res, F&& f) {
     f();
   } catch (const ApiError& e) {
     SendError(res, e.status(), e.code(), e.what(), e.field());
-  } catch (const InputError& e) {
-    SendError(res, 400, "invalid_value", e.what(), e.field());
+  } catch (const InputError& e) {  // the status of its code (404 not_found, 422 unusable, ...)
+    SendError(res, StatusOf(e), e.code(), e.what(), e.field());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "kneesim serve: internal error: %s\n", e.what());
     SendError(res, 500, "internal", std::string("internal error: ") + e.what(), "");
@@ -311,6 +312,7 @@ struct Server::Impl {
   int port = 0;
   std::unique_ptr<JobStore> job_store;  // batch jobs (when opt.db_path is set)
   std::unique_ptr<JobManager> jobs;
+  std::unique_ptr<StudyManager> studies;  // what-if studies, on the same job queue
 
   explicit Impl(ServerOptions o)
       : opt(std::move(o)), service(opt.service), files(LoadUi(opt.ui_dir.empty() ? DefaultUiDir() : opt.ui_dir)) {
@@ -319,7 +321,8 @@ struct Server::Impl {
       job_store = std::make_unique<JobStore>(opt.db_path);
       jobs = std::make_unique<JobManager>(
           *job_store, [this](const json& b) { return service.Validate(b); },
-          [this](const json& b) { return service.RunSummary(b); }, opt.job_workers);
+          [this](const json& b) { return service.RunRecordOf(b); }, opt.job_workers);
+      studies = std::make_unique<StudyManager>(*jobs, [this](const json& spec) { return PlanStudy(spec, service.simulator()); });
     }
     Routes();
   }
@@ -353,6 +356,41 @@ struct Server::Impl {
     });
     http.Delete(R"(/api/jobs/(\d+))", [this, id_of](const httplib::Request& req, httplib::Response& res) {
       Guard(res, [&] { SendJson(res, jobs->Cancel(id_of(req)).dump()); });
+    });
+  }
+
+  // What-if studies (physics/study.h): planned now, run on the job workers, results aggregated from
+  // the stored runs at every GET (the per-run rows only with ?rows=1, paged by offset and limit).
+  void StudyRoutes() {
+    auto id_of = [](const httplib::Request& req) -> int64_t {
+      try {
+        return std::stoll(req.matches[1]);
+      } catch (const std::exception&) {
+        throw ApiError(404, "not_found", "study_id", "no study '" + std::string(req.matches[1]) + "'");
+      }
+    };
+    http.Post("/api/studies", [this](const httplib::Request& req, httplib::Response& res) {
+      Guard(res, [&] { SendJson(res, studies->Submit(ParseJsonBody(req, opt.max_json_bytes)).dump(), 202); });
+    });
+    http.Get("/api/studies", [this](const httplib::Request&, httplib::Response& res) {
+      Guard(res, [&] { SendJson(res, studies->List().dump()); });
+    });
+    http.Get(R"(/api/studies/(\d+))", [this, id_of](const httplib::Request& req, httplib::Response& res) {
+      Guard(res, [&] {
+        const bool rows = QueryNumber(req, "rows", 0, 0, 1, "") > 0;
+        const auto offset = static_cast<size_t>(QueryNumber(req, "offset", 0, 0, 1e9, "runs"));
+        const auto limit = static_cast<size_t>(QueryNumber(req, "limit", 100, 1, 10000, "runs"));
+        SendJson(res, studies->Get(id_of(req), rows, offset, limit).dump());
+      });
+    });
+    http.Get(R"(/api/studies/(\d+)/results\.csv)", [this, id_of](const httplib::Request& req, httplib::Response& res) {
+      Guard(res, [&] {
+        res.set_header("Cache-Control", "no-store");
+        res.set_content(studies->RowsCsv(id_of(req)), "text/csv");
+      });
+    });
+    http.Delete(R"(/api/studies/(\d+))", [this, id_of](const httplib::Request& req, httplib::Response& res) {
+      Guard(res, [&] { SendJson(res, studies->Cancel(id_of(req)).dump()); });
     });
   }
 
@@ -428,7 +466,10 @@ struct Server::Impl {
     http.Get(R"(/api/trials/([^/]+))", [this](const httplib::Request& req, httplib::Response& res) {
       Guard(res, [&] { SendJson(res, service.TrialJson(req.matches[1]).dump()); });
     });
-    if (jobs) JobRoutes();
+    if (jobs) {
+      JobRoutes();
+      StudyRoutes();
+    }
     http.Post("/api/simulate", [this](const httplib::Request& req, httplib::Response& res) {
       Guard(res, [&] { SendJson(res, service.Simulate(ParseJsonBody(req, opt.max_json_bytes))->response_json); });
     });

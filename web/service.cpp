@@ -16,6 +16,7 @@
 #include "core/parallel.h"
 #include "physics/run_io.h"
 #include "physics/sim_params.h"
+#include "physics/study.h"
 #include "web/api_error.h"
 
 namespace kneesim::web {
@@ -152,6 +153,11 @@ json Service::RequestJson(const SimulateRequest& r) const { return sim_->ToJson(
 std::shared_ptr<const Run> Service::Simulate(const json& body) { return RunSimulation(ParseRequest(body)); }
 
 json Service::RunSummary(const json& body) { return RunSimulation(ParseRequest(body), false)->summary; }
+
+json Service::RunRecordOf(const json& body) {
+  const SimulateRequest r = ParseRequest(body);
+  return AsApi([&] { return SimulateRecord(*sim_, r); });
+}
 
 std::shared_ptr<const Run> Service::FindRun(const std::string& id) const {
   auto r = runs_.Find(id);

@@ -63,6 +63,9 @@ class Service {
   // One simulate body to its summary (RunSummaryJson), for batch jobs: nothing stored, no series.
   // Throws ApiError for a bad body; a failed run is an ApiError 422 too.
   nlohmann::json RunSummary(const nlohmann::json& body);
+  // One simulate body to its record (physics' RunRecord: summary, metrics, resolved prosthesis),
+  // for batch jobs and studies: nothing stored. ApiError for a bad body or a failed run.
+  nlohmann::json RunRecordOf(const nlohmann::json& body);
   // POST /api/sweep.
   nlohmann::json Sweep(const nlohmann::json& body);
   // POST /api/datasets: processes an uploaded recording (file name gives the format).

@@ -203,6 +203,14 @@ std::vector<JobRecord> JobStore::ListJobs() const {
   return out;
 }
 
+std::optional<json> JobStore::Spec(int64_t job) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  Stmt s(db_, "SELECT spec FROM jobs WHERE id = ?");
+  s.Bind(1, job);
+  if (!s.Step()) return std::nullopt;
+  return json::parse(s.Text(0));
+}
+
 std::vector<json> JobStore::Runs(int64_t job) const {
   std::lock_guard<std::mutex> lock(mu_);
   Stmt s(db_, "SELECT body FROM runs WHERE job_id = ? ORDER BY run_index");

@@ -48,6 +48,8 @@ class JobStore {
 
   std::optional<JobRecord> GetJob(int64_t job) const;
   std::vector<JobRecord> ListJobs() const;
+  // The spec a job was created with (nullopt for an unknown job).
+  std::optional<nlohmann::json> Spec(int64_t job) const;
   // Run bodies of a job, in run order.
   std::vector<nlohmann::json> Runs(int64_t job) const;
   // Indices of the runs that have no output yet.

@@ -18,7 +18,11 @@ json RunOutput(const ValidateFn& validate, const SummaryFn& run, const json& bod
     return {{"parameters", body}, {"error", e.what()}};
   }
   try {
-    out["summary"] = run(body);
+    const json rec = run(body);
+    if (rec.is_object())
+      for (auto it = rec.begin(); it != rec.end(); ++it) out[it.key()] = it.value();
+    else
+      out["summary"] = rec;
   } catch (const std::exception& e) {
     out["error"] = e.what();
   } catch (...) {
@@ -64,7 +68,10 @@ void JobManager::Enqueue(int64_t job, const std::vector<int64_t>& indices, const
 }
 
 json JobManager::Submit(const json& spec) {
-  const std::vector<json> bodies = ExpandBatchSpec(spec);
+  return SubmitRuns(spec, ExpandBatchSpec(spec), spec.is_object() ? spec.value("name", std::string()) : std::string());
+}
+
+json JobManager::SubmitRuns(const json& spec, const std::vector<json>& bodies, const std::string& name) {
   // Every run is checked before the job is accepted, so a bad value is a 400 now, not a failed run.
   for (size_t i = 0; i < bodies.size(); ++i) {
     try {
@@ -73,7 +80,6 @@ json JobManager::Submit(const json& spec) {
       throw ApiError(StatusOf(e), e.code(), e.field(), "run " + std::to_string(i) + ": " + e.what());
     }
   }
-  const std::string name = spec.value("name", std::string());
   const int64_t id = store_.CreateJob(spec, bodies, name);
   std::vector<int64_t> all(bodies.size());
   for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<int64_t>(i);
@@ -149,10 +155,14 @@ std::vector<json> JobManager::Results(int64_t job) const {
   return store_.Results(job);
 }
 
-json JobManager::List() const {
+json JobManager::List(bool studies) const {
   json jobs = json::array();
-  for (const JobRecord& r : store_.ListJobs()) jobs.push_back(Get(r.id, false));
-  return {{"jobs", jobs}};
+  for (const JobRecord& r : store_.ListJobs()) {
+    const auto spec = store_.Spec(r.id);
+    const bool is_study = spec && spec->is_object() && spec->contains("study");
+    if (is_study == studies) jobs.push_back(Get(r.id, false));
+  }
+  return {{studies ? "studies" : "jobs", jobs}};
 }
 
 json JobManager::Cancel(int64_t job) {

@@ -11,6 +11,7 @@
 #include <deque>
 #include <functional>
 #include <map>
+#include <optional>
 #include <mutex>
 #include <set>
 #include <string>
@@ -23,10 +24,11 @@ namespace kneesim::web {
 
 // The full parameter set of one simulate body (defaults filled); throws ApiError naming the field.
 using ValidateFn = std::function<nlohmann::json(const nlohmann::json& body)>;
-// Runs one simulate body and returns its summary; throws (InputError or other) when the run fails.
+// Runs one simulate body and returns its record (an object: summary, metrics, resolved prosthesis,
+// ... as physics' RunRecord); throws (InputError or other) when the run fails.
 using SummaryFn = std::function<nlohmann::json(const nlohmann::json& body)>;
 
-// One run's output: {"parameters", "summary"} or {"parameters", "error"}.
+// One run's output: {"parameters", ...the record's keys} or {"parameters", "error"}.
 nlohmann::json RunOutput(const ValidateFn& validate, const SummaryFn& run, const nlohmann::json& body);
 
 class JobManager {
@@ -38,11 +40,17 @@ class JobManager {
   // Validates and stores a spec, queues its runs; returns {job_id, runs}. ApiError on a bad spec
   // (400 naming the field and the run, 413 with the count for too many runs).
   nlohmann::json Submit(const nlohmann::json& spec);
-  nlohmann::json List() const;
+  // Stores a job of runs already expanded (a study's), with the spec to store; validates every run
+  // first (ApiError naming the run and the field). Returns {job_id, runs}.
+  nlohmann::json SubmitRuns(const nlohmann::json& stored_spec, const std::vector<nlohmann::json>& bodies,
+                            const std::string& name);
+  // The jobs of one kind: batch jobs (studies = false) or studies (a stored spec with "study").
+  nlohmann::json List(bool studies = false) const;
   // {job_id, name, status, done, total, failed_runs, resumed, in_flight (runs being computed),
   // results (outputs so far, in run order)}.
   nlohmann::json Get(int64_t job, bool with_results = true) const;
   std::vector<nlohmann::json> Results(int64_t job) const;
+  std::optional<nlohmann::json> Spec(int64_t job) const { return store_.Spec(job); }
   // Cancels a queued or running job (runs in progress finish and are kept); ApiError 404/409.
   nlohmann::json Cancel(int64_t job);
   // Blocks until the job is no longer queued or running (tests, the CLI).
