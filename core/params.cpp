@@ -59,6 +59,7 @@ const char* ToString(ParamType t) {
     case ParamType::kText: return "string";
     case ParamType::kNumberList: return "number_list";
     case ParamType::kFlag: return "boolean";
+    case ParamType::kRecordList: return "record_list";
   }
   return "?";
 }
@@ -92,6 +93,11 @@ std::string ParamSpec::AllowedText() const {
     case ParamType::kChoice: return "one of: " + Join(choices);
     case ParamType::kText: return "a string";
     case ParamType::kFlag: return "true or false";
+    case ParamType::kRecordList: {
+      std::string f;
+      for (const ParamSpec& i : item_fields) f += (f.empty() ? "" : ", ") + ("\"" + i.name + "\": " + i.AllowedText());
+      return "a list of {" + f + "}" + (max_items ? " (at most " + std::to_string(max_items) + ")" : "");
+    }
   }
   return "";
 }
@@ -110,6 +116,12 @@ json ParamSpec::Describe() const {
   if (type == ParamType::kChoice) {
     j["choices"] = choices;
     if (!choice_descriptions.empty()) j["descriptions"] = choice_descriptions;
+  }
+  if (type == ParamType::kRecordList) {
+    json f = json::array();
+    for (const ParamSpec& i : item_fields) f.push_back(i.Describe());
+    j["item_fields"] = f;
+    if (max_items) j["max_items"] = max_items;
   }
   if (type == ParamType::kNumberList) {
     json w = json::object();
@@ -176,6 +188,33 @@ json ParamSpec::Check(const json& v, const std::string& field) const {
       for (size_t i = 0; i < v.size(); ++i) values.insert(number(v[i], field + "[" + std::to_string(i) + "]"));
       return json(std::vector<double>(values.begin(), values.end()));
     }
+    case ParamType::kRecordList: {
+      if (!v.is_array())
+        throw InputError(field, std::string("expected ") + AllowedText() + ", got " + JsonTypeName(v), "wrong_type");
+      if (max_items && v.size() > max_items)
+        throw InputError(field, std::to_string(v.size()) + " items; at most " + std::to_string(max_items), "out_of_range");
+      json out = json::array();
+      for (size_t i = 0; i < v.size(); ++i) {
+        const std::string fi = field + "[" + std::to_string(i) + "]";
+        if (!v[i].is_object()) throw InputError(fi, std::string("expected an object, got ") + JsonTypeName(v[i]), "wrong_type");
+        json item = json::object();
+        for (auto it = v[i].begin(); it != v[i].end(); ++it) {
+          const bool known = std::any_of(item_fields.begin(), item_fields.end(), [&](const ParamSpec& f) { return f.name == it.key(); });
+          if (!known) {
+            std::vector<std::string> names;
+            for (const ParamSpec& f : item_fields) names.push_back(f.name);
+            throw InputError(fi + "." + it.key(), "unknown field (allowed: " + Join(names) + ")", "unknown_field");
+          }
+        }
+        for (const ParamSpec& f : item_fields) {
+          const auto it = v[i].find(f.name);
+          if (it == v[i].end() || it->is_null()) throw InputError(fi + "." + f.name, "required: " + f.AllowedText(), "missing_field");
+          item[f.name] = f.Check(*it, fi + "." + f.name);
+        }
+        out.push_back(std::move(item));
+      }
+      return out;
+    }
   }
   return v;
 }
@@ -209,6 +248,34 @@ json ParamSpec::FromText(const std::string& text, const std::string& field) cons
         if (!ParseDecimal(part, d))
           throw InputError(field, "'" + part + "' is not a decimal number; expected " + AllowedText(), "wrong_type");
         v.push_back(d);
+        if (comma == std::string::npos) break;
+        start = comma + 1;
+      }
+      break;
+    }
+    case ParamType::kRecordList: {
+      v = json::array();
+      if (t.empty() || t == "none") break;
+      size_t start = 0;
+      while (start <= t.size()) {
+        const size_t comma = t.find(',', start);
+        const std::string part = Trim(t.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
+        json item = json::object();
+        size_t a = 0;
+        for (size_t k = 0; k < item_fields.size(); ++k) {
+          const size_t at = k + 1 < item_fields.size() ? part.find('@', a) : std::string::npos;
+          const std::string text = Trim(part.substr(a, at == std::string::npos ? std::string::npos : at - a));
+          double d = 0;
+          if (!ParseDecimal(text, d) || (k + 1 < item_fields.size() && at == std::string::npos))
+            throw InputError(field, "'" + part + "' is not " + [&] {
+              std::string f;
+              for (const ParamSpec& i : item_fields) f += (f.empty() ? "" : "@") + i.name;
+              return f;
+            }() + " (decimal numbers joined by @)", "wrong_type");
+          item[item_fields[k].name] = d;
+          a = at + 1;
+        }
+        v.push_back(std::move(item));
         if (comma == std::string::npos) break;
         start = comma + 1;
       }

@@ -31,8 +31,10 @@ enum class ParamType {
   kText,        // any string (checked by the code that uses it, e.g. a trial id)
   kNumberList,  // a list of numbers in [min, max], or one of `words`
   kFlag,        // true or false
+  kRecordList,  // a list of objects whose fields are `item_fields` (numbers), e.g. added point masses
 };
-const char* ToString(ParamType t);  // "number", "integer", "choice", "string", "number_list", "boolean"
+// "number", "integer", "choice", "string", "number_list", "boolean", "record_list"
+const char* ToString(ParamType t);
 
 // One adjustable parameter as every front door shows it.
 struct ParamSpec {
@@ -53,7 +55,8 @@ struct ParamSpec {
   std::map<std::string, std::string> choice_descriptions;    // kChoice: one line per value
   std::vector<std::pair<std::string, std::string>> aliases;  // kChoice: other spellings -> the value
   std::vector<std::pair<std::string, nlohmann::json>> words; // kNumberList: words instead of a list -> value
-  size_t max_items = 0;          // kNumberList: at most this many (0: no limit)
+  size_t max_items = 0;          // kNumberList, kRecordList: at most this many (0: no limit)
+  std::vector<ParamSpec> item_fields;  // kRecordList: the fields of each item (every one required)
   bool sweepable = false;        // POST /api/sweep and the UI's what-if panel may vary it
   std::string cli;               // command-line option, "--kp"; empty: none
   nlohmann::json cli_flag_value; // kFlag: the value the option sets ("--no-lock" sets false)
@@ -70,7 +73,8 @@ struct ParamSpec {
   // sorted without repeats, words replaced by their value); null stays null. Throws InputError
   // naming `field` with the code wrong_type, not_finite or out_of_range and the allowed values.
   nlohmann::json Check(const nlohmann::json& value, const std::string& field) const;
-  // A value from command-line text (numbers in decimal, lists separated by commas), checked.
+  // A value from command-line text (numbers in decimal, lists separated by commas, records as their
+  // fields joined by '@' in item_fields order: "0.3@0.45,0.2@0.1"), checked.
   nlohmann::json FromText(const std::string& text, const std::string& field) const;
 };
 
