@@ -19,13 +19,12 @@
 // mechanically when it reaches full extension (MobilizedBody::lockAt at the time the integrator
 // finds q3 = lock_angle; while locked tau = 0 and the lock carries the load). Simbody's knee
 // acceleration equals CalcModelKneeAcceleration, i.e. Eq. (19) (with the rocker's rolling term,
-// zero for R = 0). The integrator (swing_model.cpp) advances the free knee and the actuator's work
-// with one realization of the System per right-hand side; it steps on the inputs' frame grid
-// (Adams-Bashforth-Moulton where the inputs are smooth, Dormand-Prince near full extension).
+// zero for R = 0). The knee's integrator (knee_integrator.h) advances the free knee and the
+// actuator's work with one realization of the System per right-hand side; it steps on the inputs'
+// frame grid (Adams-Bashforth-Moulton where the inputs are smooth, Dormand-Prince near full
+// extension).
 #pragma once
 
-#include <array>
-#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -33,32 +32,11 @@
 #include "core/gait/anthropometry.h"
 #include "core/method/inertial.h"
 #include "physics/controllers.h"
+#include "physics/knee_integrator.h"
+#include "physics/simulation_settings.h"
 #include "physics/swing_inputs.h"
 
 namespace kneesim {
-
-// Gains of the knee actuator (the paper gives none; chosen on the built-in library, see
-// physics/README.md): with link 3's inertia about the knee J = I3 + m3 lg3^2 = 0.204 kg m^2
-// (Table I), K_p = 25 N m/rad and K_d = 2 sqrt(K_p J) = 4.5 N m s/rad make the tracking error
-// J e'' + K_d e' + K_p e = 0 critically damped (no overshoot of the target; 11 rad/s), and every
-// steady swing of the built-in library at 85-130 steps/min reaches full extension and locks before
-// heel contact with a peak torque of about 8 N m. K_f = 100 N m s/rad: without the lock, Eq. (20)
-// alone stops those swings within 0.04 rad past full extension; with it, it acts only in the last
-// few mrad before the lock.
-struct KneeGains {
-  double kp_Nm_per_rad = 25.0;   // K_p of Eq. (21), in N m/rad; allowed [0, 1e4]
-  double kd_Nms_per_rad = 4.5;   // K_d of Eq. (21), in N m s/rad; allowed [0, 1e3]
-  double kf_Nms_per_rad = 100.0; // K_f of Eq. (20), in N m s/rad; allowed [0, 1e3]
-  void Validate() const;         // throws InputError naming "kp", "kd" or "kf"
-};
-
-struct SimulationSettings {
-  KneeGains gains;
-  double lock_angle_rad = kTwoPi;  // the knee locks on reaching this angle (full extension); allowed [5.5, 7]
-  bool lock = true;                // false: no mechanical lock
-  double accuracy = 1e-3;          // integrator accuracy: the knee's local error per step, rad and rad/s, relative to 1 + |value|; allowed [1e-10, 1e-1]
-  void Validate() const;           // throws InputError naming the field
-};
 
 // Knee acceleration of the model in closed form, rad/s^2: Eq. (19) solved for q3_ddot with the
 // model's q1, q2 (and derivatives), link lengths l1, l2, rocker radius R (its rolling adds
@@ -73,29 +51,8 @@ inline double CalcKneeTorque(const KneeGains& g, double q3, double q3_dot, doubl
   return -g.kp_Nm_per_rad * (q3 - q3d) - g.kd_Nms_per_rad * (q3_dot - q3d_dot);
 }
 
-// The knee over one swing at the swing's output times.
-struct SimTrace {
-  std::vector<double> t_s, q3_rad, q3_dot_rad_s;
-  std::vector<char> locked;      // 1 from the lock on
-  double locked_at_s = kNaN;     // time of the lock (NaN: never locked)
-  double positive_work_J = 0;    // integral of max(tau q3_dot, 0) dt (actuator only)
-  double negative_work_J = 0;    // integral of min(tau q3_dot, 0) dt (<= 0)
-  long num_steps = 0;            // integrator steps taken
-  long num_evaluations = 0;      // right-hand sides evaluated (Simbody: realizations to Acceleration)
-  bool completed = false;        // false: see failure
-  std::string failure;           // why the run stopped early (divergence, integrator failure)
-};
-
 // The recorded knee at the swing's output times (replay: nothing to integrate).
 SimTrace PrescribedKneeTrace(const SwingInputs& in);
-
-// The knee's integrator (swing_model.cpp, "The knee's integrator"), for any right-hand side
-// rhs(t, x, dx) of x = (q3 rad, q3_dot rad/s, positive and negative work J): from toe-off (the
-// recorded knee) to the last output time, or to the lock at s.lock_angle_rad, after which the
-// outputs hold the lock angle and zero speed. Both engines run it, Simbody's realizations or
-// Eq. (19) in closed form as the right-hand side.
-using KneeRhs = std::function<void(double t_s, const std::array<double, 4>& x, std::array<double, 4>& dx)>;
-SimTrace IntegrateKneeSwing(const SwingInputs& in, const SimulationSettings& s, const KneeRhs& rhs);
 
 class SwingModel {
  public:
