@@ -251,11 +251,7 @@ SimTrace IntegrateClosedForm(const SwingInputs& in, const KneeTarget& target, co
 
 SwingRun RunSwing(const SwingInputs& in, const ControllerSpec& controller, const SimulationSettings& st, Engine engine) {
   SwingRun run;
-  run.trial_id = in.trial_id;
-  run.subject = in.subject;
-  run.swing_index = in.swing_index;
-  run.condition = in.condition;
-  run.cadence_spm = in.cadence_spm;
+  run.window() = in.window();
   run.controller = controller.kind;
   run.controller_source = controller.source;
   run.engine = engine;

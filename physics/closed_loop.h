@@ -74,11 +74,9 @@ struct SwingSeries {
 // (name, column) in CSV order.
 std::vector<std::pair<const char*, const std::vector<double>*>> SeriesColumns(const SwingSeries& s);
 
-struct SwingRun {
-  std::string trial_id, subject;
-  int swing_index = 0;
-  Condition condition = Condition::kSteady;
-  double cadence_spm = kNaN;
+// One run of a swing: its window (SwingWindow, as its SwingInputs had it; a run that could not
+// start has only trial_id and swing_index), the controller and engine, outcome, summary and series.
+struct SwingRun : SwingWindow {
   ControllerKind controller = ControllerKind::kAdaptive;
   std::string controller_source;
   Engine engine = Engine::kSimbody;

@@ -350,13 +350,7 @@ SwingInputs PrepareSwing(const ProcessedTrial& t, int swing_index, const Prepare
                                   " m are not usable");
 
   SwingInputs in;
-  in.trial_id = id;
-  in.subject = t.trial.subject;
-  in.condition = t.trial.condition;
-  in.cadence_spm = std::isfinite(t.trial.nominal_cadence_spm) ? t.trial.nominal_cadence_spm : t.cadence_spm;
-  in.swing_index = swing_index;
-  in.toe_off_s = sw.toe_off_s;
-  in.heel_contact_s = sw.heel_contact_s;
+  in.window() = MakeSwingWindow(t, swing_index);
   in.out_t_s.push_back(in.toe_off_s);
   for (int k = first; k <= last; ++k)
     if (js.t_s[k] > in.toe_off_s + 1e-9 && js.t_s[k] < in.heel_contact_s - 1e-9) in.out_t_s.push_back(js.t_s[k]);

@@ -28,6 +28,7 @@
 
 #include "core/gait/anthropometry.h"
 #include "core/method/inertial.h"
+#include "core/method/swing_window.h"
 #include "core/method/synergy.h"
 #include "core/types.h"
 
@@ -158,13 +159,10 @@ struct IntactKneeSwing {
   QuinticHermite q3;                                // intact knee angle (2 pi straight) over the trial
 };
 
-struct SwingInputs {
-  std::string trial_id, subject;
-  Condition condition = Condition::kSteady;
-  double cadence_spm = kNaN;      // nominal when known, else measured
-  int swing_index = 0;
-  double toe_off_s = kNaN, heel_contact_s = kNaN;
-  double t1_s = kNaN, t2_s = kNaN;  // mid-swing: maximum knee flexion -> maximum extension velocity of the recorded knee
+// The swing's window (SwingWindow: trial, subject, condition, cadence, swing index, toe-off, heel
+// contact, frames, mid-swing t1 -> t2 of the recorded knee; 25-75 % of the swing when the recorded
+// knee has no flexion peak) and everything a run of it reads.
+struct SwingInputs : SwingWindow {
   std::vector<double> out_t_s;      // output times: toe-off, every frame inside the swing (100 Hz), heel contact
 
   SubjectBody body;

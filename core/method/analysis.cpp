@@ -330,10 +330,6 @@ void CalcInitiationAndTermination(const AnalysisOptions& opt, AnalysisResult& r)
 
 }  // namespace
 
-double TrialCadence(const ProcessedTrial& t) {
-  return std::isfinite(t.trial.nominal_cadence_spm) ? t.trial.nominal_cadence_spm : t.cadence_spm;
-}
-
 double TrialCadenceClass(const ProcessedTrial& t) {
   if (std::isfinite(t.trial.nominal_cadence_spm)) return t.trial.nominal_cadence_spm;
   if (std::isfinite(t.cadence_spm)) return 5.0 * std::round(t.cadence_spm / 5.0);

@@ -39,8 +39,7 @@ inline const std::vector<double> kPaperTrainCadencesSpm = {85, 100, 115, 130};
 // The paper leaves out walking slower than this from the fit of Eq. (16): it raised the errors (Sec. III-D).
 constexpr double kMinTrainCadenceSpm = 85;
 
-// Cadence of a trial: its nominal (metronome) cadence when known, else the one measured from its events.
-double TrialCadence(const ProcessedTrial& t);
+// TrialCadence (nominal when known, else measured): core/method/swing_window.h.
 // Cadence class the analysis groups a trial in: nominal when known, else measured rounded to 5 steps/min.
 double TrialCadenceClass(const ProcessedTrial& t);
 

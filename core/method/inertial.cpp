@@ -235,9 +235,10 @@ SwingReference MakeSwingReference(const JointStates& js, const Swing& sw, double
   SwingReference r;
   r.trial_id = trial_id;
   r.swing_index = swing_index;
+  r.first_frame = first;
+  r.last_frame = last;
   r.l1_m = l1_m;
   r.l2_m = l2_m;
-  r.first_frame = first;
   const double t0 = js.t_s[k0];
   r.q1 = QuinticHermite(t0, dt, &js.q1[k0], &js.q1_dot[k0], &js.q1_ddot[k0], m);
   r.q2 = QuinticHermite(t0, dt, &js.q2[k0], &js.q2_dot[k0], &js.q2_ddot[k0], m);
@@ -279,10 +280,12 @@ SwingReference MakeSwingReference(const JointStates& js, const Swing& sw, double
 }
 
 SwingReference MakeSwingReference(const ProcessedTrial& t, int swing_index) {
-  if (swing_index < 0 || swing_index >= static_cast<int>(t.swings.size()))
-    throw InputError("swing", "trial " + t.trial.id + " has no swing " + std::to_string(swing_index) + " (it has " +
-                                  std::to_string(t.swings.size()) + ")");
-  return MakeSwingReference(t.states, t.swings[swing_index], t.lengths.l1_m, t.lengths.l2_m, t.trial.id, swing_index);
+  const SwingWindow w = MakeSwingWindow(t, swing_index);
+  SwingReference r = MakeSwingReference(t.states, t.swings[swing_index], t.lengths.l1_m, t.lengths.l2_m, t.trial.id, swing_index);
+  r.subject = w.subject;
+  r.condition = w.condition;
+  r.cadence_spm = w.cadence_spm;
+  return r;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -344,12 +347,7 @@ InertialMotion CalcInertialMotion(const SwingReference& ref, const ProsthesisPar
   p.Validate();
   opt.Validate();
   InertialMotion im;
-  im.trial_id = ref.trial_id;
-  im.swing_index = ref.swing_index;
-  im.toe_off_s = ref.toe_off_s;
-  im.heel_contact_s = ref.heel_contact_s;
-  im.t1_s = ref.t1_s;
-  im.t2_s = ref.t2_s;
+  im.window() = ref.window();
 
   // Eq. (5): coarse grid, then Brent on every local minimum of the grid, at the search tolerance.
   const double a = opt.search_whole_swing ? ref.toe_off_s : ref.t1_s;

@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "core/method/swing_window.h"
 #include "core/types.h"
 
 namespace kneesim {
@@ -64,18 +65,12 @@ class QuinticHermite {
   std::vector<std::array<double, 6>> coef_;  // per interval, powers of (t - t_k): c0..c5
 };
 
-// The measured motion of one prosthetic-side swing, ready for the method: interpolants, window,
-// t1 and t2 of Eq. (5). Built once per swing; read-only afterwards.
-struct SwingReference {
-  std::string trial_id;
-  int swing_index = 0;          // index into ProcessedTrial::swings
-  double toe_off_s = kNaN;      // start of the swing
-  double heel_contact_s = kNaN; // end of the swing
-  double t1_s = kNaN;           // maximum knee flexion (minimum q3), Eq. (5)
-  double t2_s = kNaN;           // maximum knee extension velocity (maximum q3_dot) after t1, Eq. (5)
+// The measured motion of one prosthetic-side swing, ready for the method: its window (toe-off and
+// heel contact within the interpolants' range, t1 and t2 of Eq. (5) from the recorded knee) and
+// interpolants. Built once per swing; read-only afterwards.
+struct SwingReference : SwingWindow {
   double l1_m = kNaN;           // stance leg length (ankle to hip)
   double l2_m = kNaN;           // thigh length (hip to knee)
-  int first_frame = 0;          // first trial frame inside the swing
   std::vector<double> frame_t_s;  // times of the trial frames inside [toe_off_s, heel_contact_s]
   QuinticHermite q1, q2, q3;    // measured q1, q2 and knee q3 (rad) over the swing and one frame beyond
 
@@ -84,8 +79,9 @@ struct SwingReference {
   double KneeRef(double t_s) const { return q3.Value(t_s); }
 };
 
-// Builds the reference of one swing from joint states. Throws InputError (field "swing") for a
-// swing that cannot be used: too few frames, non-finite or non-uniformly sampled states, a knee
+// Builds the reference of one swing from joint states (the window's identity: trial_id and
+// swing_index only; the ProcessedTrial overload also fills subject, condition and cadence). Throws
+// InputError (field "swing") for a swing that cannot be used: too few frames, non-finite or non-uniformly sampled states, a knee
 // without a flexion peak inside the swing, no extension after it, or lengths that are not
 // positive.
 SwingReference MakeSwingReference(const JointStates& states, const Swing& swing, double l1_m, double l2_m,
@@ -120,12 +116,8 @@ struct CostMinimum {
   double cost_rad2s = kNaN;  // J, in rad^2 s
 };
 
-// The inertial motion of one swing (paper II-C).
-struct InertialMotion {
-  std::string trial_id;
-  int swing_index = 0;
-  double toe_off_s = kNaN, heel_contact_s = kNaN;
-  double t1_s = kNaN, t2_s = kNaN;         // window of Eq. (5)
+// The inertial motion of one swing (paper II-C), with the window of its SwingReference.
+struct InertialMotion : SwingWindow {
   double t_q_s = kNaN;                     // T_Q, Eq. (5)
   double cost_rad2s = kNaN;                // J(T_Q) = integral over [t1, t2] of (q3_ref - q3_IM)^2 dt, rad^2 s
   std::vector<CostMinimum> local_minima;   // every refined local minimum of J (search tolerance), best first
