@@ -320,78 +320,92 @@ IntactState SwingInputs::Model(double t) const {
   return s;
 }
 
-SwingInputs PrepareSwing(const ProcessedTrial& t, int swing_index, const PrepareOptions& opt) {
-  const std::string& id = t.trial.id;
-  if (swing_index < 0 || swing_index >= static_cast<int>(t.swings.size()))
-    throw InputError("swing", "trial " + id + " has no swing " + std::to_string(swing_index) + " (it has " +
-                                  std::to_string(t.swings.size()) + ")");
-  const Swing& sw = t.swings[swing_index];
+namespace {
+
+// The frames a swing's interpolants span: the swing's frames and one more on each side where the
+// trial has them, uniformly sampled.
+struct SwingSpan {
+  int k0 = 0, k1 = 0, m = 0;  // first and last frame, number of frames
+  double t0_s = 0, dt_s = 0;  // time of frame k0, frame interval
+};
+
+bool HasPoint(const SagittalTrial& f, int num_frames, Side s, PointRole right_role) {
+  const int i = static_cast<int>(RoleOf(s, right_role));
+  return f.has_point[i] && static_cast<int>(f.points[i].size()) == num_frames;
+}
+
+// Step 1, the window: usable toe-off and heel contact, at least 5 frames, finite and uniformly
+// sampled joint states over the span, usable segment lengths. Throws InputError (field "swing").
+SwingSpan CheckSwingSpan(const ProcessedTrial& t, const SwingWindow& w, const std::string& what) {
   const JointStates& js = t.states;
-  const SagittalTrial& f = t.filtered;
   const int n = js.NumFrames();
-  const std::string what = "swing " + std::to_string(swing_index) + " of " + id;
-  if (!(std::isfinite(sw.toe_off_s) && std::isfinite(sw.heel_contact_s) && sw.heel_contact_s > sw.toe_off_s))
+  if (!(std::isfinite(w.toe_off_s) && std::isfinite(w.heel_contact_s) && w.heel_contact_s > w.toe_off_s))
     throw InputError("swing", what + ": toe-off and heel contact times are not usable");
-  const int first = sw.first_frame, last = sw.last_frame;
+  const int first = w.first_frame, last = w.last_frame;
   if (first < 0 || last >= n || last - first + 1 < 5)
     throw InputError("swing", what + ": " + std::to_string(std::max(0, last - first + 1)) +
                                   " frames inside the swing; at least 5 are needed");
-  const int k0 = std::max(0, first - 1), k1 = std::min(n - 1, last + 1), m = k1 - k0 + 1;
-  const double dt = (js.t_s[k1] - js.t_s[k0]) / (m - 1);
-  for (int k = k0; k <= k1; ++k) {
+  SwingSpan sp;
+  sp.k0 = std::max(0, first - 1), sp.k1 = std::min(n - 1, last + 1), sp.m = sp.k1 - sp.k0 + 1;
+  sp.dt_s = (js.t_s[sp.k1] - js.t_s[sp.k0]) / (sp.m - 1);
+  sp.t0_s = js.t_s[sp.k0];
+  for (int k = sp.k0; k <= sp.k1; ++k) {
     for (const auto* v : {&js.q1, &js.q1_dot, &js.q1_ddot, &js.q2, &js.q2_dot, &js.q2_ddot, &js.q3, &js.q3_dot, &js.q3_ddot})
       if (static_cast<int>(v->size()) != n || !std::isfinite((*v)[k]))
         throw InputError("swing", what + ": joint states are missing or not finite at t = " + FormatNumber(js.t_s[k]) + " s");
-    if (k > k0 && std::abs(js.t_s[k] - js.t_s[k - 1] - dt) > 1e-6 * dt)
+    if (k > sp.k0 && std::abs(js.t_s[k] - js.t_s[k - 1] - sp.dt_s) > 1e-6 * sp.dt_s)
       throw InputError("swing", what + ": frames are not uniformly sampled near t = " + FormatNumber(js.t_s[k]) + " s");
   }
   if (!(t.lengths.l1_m > 0.2 && t.lengths.l2_m > 0.1))
     throw InputError("swing", what + ": segment lengths l1 = " + FormatNumber(t.lengths.l1_m) + " m, l2 = " + FormatNumber(t.lengths.l2_m) +
                                   " m are not usable");
+  return sp;
+}
 
-  SwingInputs in;
-  in.window() = MakeSwingWindow(t, swing_index);
-  in.out_t_s.push_back(in.toe_off_s);
-  for (int k = first; k <= last; ++k)
-    if (js.t_s[k] > in.toe_off_s + 1e-9 && js.t_s[k] < in.heel_contact_s - 1e-9) in.out_t_s.push_back(js.t_s[k]);
-  in.out_t_s.push_back(in.heel_contact_s);
+// Step 1, the output times: toe-off, every frame strictly inside the swing, heel contact.
+std::vector<double> OutputTimes(const JointStates& js, const SwingWindow& w) {
+  std::vector<double> out{w.toe_off_s};
+  for (int k = w.first_frame; k <= w.last_frame; ++k)
+    if (js.t_s[k] > w.toe_off_s + 1e-9 && js.t_s[k] < w.heel_contact_s - 1e-9) out.push_back(js.t_s[k]);
+  out.push_back(w.heel_contact_s);
+  return out;
+}
 
-  // Sensed states and the recorded knee.
-  const double t0 = js.t_s[k0];
-  in.q1 = QuinticHermite(t0, dt, &js.q1[k0], &js.q1_dot[k0], &js.q1_ddot[k0], m);
-  in.q2 = QuinticHermite(t0, dt, &js.q2[k0], &js.q2_dot[k0], &js.q2_ddot[k0], m);
-  in.q3_ref = QuinticHermite(t0, dt, &js.q3[k0], &js.q3_dot[k0], &js.q3_ddot[k0], m);
-
-  // Subject and prosthesis.
-  in.body = MakeSubjectBody(t);
-  const Side ps = f.prosthetic_side, ss = Other(ps);
-  auto has = [&](Side s, PointRole r) {
-    const int i = static_cast<int>(RoleOf(s, r));
-    return f.has_point[i] && static_cast<int>(f.points[i].size()) == n;
-  };
-  if (has(ss, PointRole::kRightKnee) && has(ss, PointRole::kRightAnkle)) {
-    const auto& kn = f.P(RoleOf(ss, PointRole::kRightKnee));
-    const auto& an = f.P(RoleOf(ss, PointRole::kRightAnkle));
-    std::vector<double> shank;
-    double ankle_low = kNaN;
-    for (int k = 0; k < n; ++k) {
-      if (!(kn[k].allFinite() && an[k].allFinite())) continue;
-      shank.push_back((kn[k] - an[k]).norm());
-      if (!(an[k].y() >= ankle_low)) ankle_low = an[k].y();
-    }
-    if (shank.size() >= 10 && ankle_low > 0) in.intact_knee_to_sole_m = Median(shank) + ankle_low;
+// Step 2, the body: the stance leg's knee-ankle length plus its ankle's lowest height, the intact
+// side's knee axis to sole (NaN without those markers or with fewer than 10 frames of them).
+double IntactKneeToSole(const ProcessedTrial& t) {
+  const SagittalTrial& f = t.filtered;
+  const int n = t.states.NumFrames();
+  const Side ss = Other(f.prosthetic_side);
+  if (!(HasPoint(f, n, ss, PointRole::kRightKnee) && HasPoint(f, n, ss, PointRole::kRightAnkle))) return kNaN;
+  const auto& kn = f.P(RoleOf(ss, PointRole::kRightKnee));
+  const auto& an = f.P(RoleOf(ss, PointRole::kRightAnkle));
+  std::vector<double> shank;
+  double ankle_low = kNaN;
+  for (int k = 0; k < n; ++k) {
+    if (!(kn[k].allFinite() && an[k].allFinite())) continue;
+    shank.push_back((kn[k] - an[k]).norm());
+    if (!(an[k].y() >= ankle_low)) ankle_low = an[k].y();
   }
-  in.prosthesis = ResolveProsthesis(opt.prosthesis, in.body, in.intact_knee_to_sole_m);
+  return shank.size() >= 10 && ankle_low > 0 ? Median(shank) + ankle_low : kNaN;
+}
 
-  // Stance chain and the model's q1, q2.
-  in.chain = FitStanceChain(t, first, last, opt.stance);
+// Step 3, the model's q1 and q2 over the span: the pipeline's for the ankle chain; otherwise q1
+// the angle that puts the chain's hip at the recorded forward hip position (with derivatives from
+// the hip's, by the implicit function), q2 keeping the recorded thigh angle q1 + q2.
+void SetModelAngles(const ProcessedTrial& t, const SwingSpan& sp, StanceModel stance, const std::string& what, SwingInputs& in) {
+  const JointStates& js = t.states;
+  const SagittalTrial& f = t.filtered;
+  const int n = js.NumFrames(), k0 = sp.k0, k1 = sp.k1, m = sp.m;
+  const double dt = sp.dt_s;
   std::vector<double> mq1(m), mq1d(m), mq1dd(m), mq2(m), mq2d(m), mq2dd(m);
-  if (opt.stance == StanceModel::kAnkle) {
+  if (stance == StanceModel::kAnkle) {
     for (int i = 0; i < m; ++i) {
       mq1[i] = js.q1[k0 + i], mq1d[i] = js.q1_dot[k0 + i], mq1dd[i] = js.q1_ddot[k0 + i];
       mq2[i] = js.q2[k0 + i], mq2d[i] = js.q2_dot[k0 + i], mq2dd[i] = js.q2_ddot[k0 + i];
     }
   } else {
+    const Side ps = f.prosthetic_side;
     const auto& hip = f.P(RoleOf(ps, PointRole::kRightHip));
     // Hip x and its derivatives over the window plus one frame on each side, where available.
     const int a = std::max(0, k0 - 1), b = std::min(n - 1, k1 + 1);
@@ -418,16 +432,22 @@ SwingInputs PrepareSwing(const ProcessedTrial& t, int swing_index, const Prepare
       mq2dd[i] = js.q1_ddot[k] + js.q2_ddot[k] - qdd;
     }
   }
-  in.model_q1 = QuinticHermite(t0, dt, mq1.data(), mq1d.data(), mq1dd.data(), m);
-  in.model_q2 = QuinticHermite(t0, dt, mq2.data(), mq2d.data(), mq2dd.data(), m);
+  in.model_q1 = QuinticHermite(sp.t0_s, dt, mq1.data(), mq1d.data(), mq1dd.data(), m);
+  in.model_q2 = QuinticHermite(sp.t0_s, dt, mq2.data(), mq2d.data(), mq2dd.data(), m);
+}
 
-  // Recorded heel and toe (the recording as imported) at the output times.
+// Step 4, the recorded markers: the prosthetic heel and toe heights as imported at the output
+// times, and the heel marker's lowest (flat-foot) height after filtering.
+void SetRecordedMarkers(const ProcessedTrial& t, double dt, SwingInputs& in) {
+  const JointStates& js = t.states;
+  const int n = js.NumFrames();
   auto sample = [&](const std::vector<Eigen::Vector2d>& p, double tt) {
     const double x = (tt - js.t_s[0]) / dt;
     const int k = std::clamp(static_cast<int>(std::floor(x)), 0, n - 2);
     const double w = std::clamp(x - k, 0.0, 1.0);
     return (1 - w) * p[k].y() + w * p[k + 1].y();
   };
+  const Side ps = t.filtered.prosthetic_side;
   const int heel_role = static_cast<int>(RoleOf(ps, PointRole::kRightHeel));
   const int toe_role = static_cast<int>(RoleOf(ps, PointRole::kRightToe));
   const SagittalTrial& raw = t.trial;
@@ -435,49 +455,56 @@ SwingInputs PrepareSwing(const ProcessedTrial& t, int swing_index, const Prepare
     for (double tt : in.out_t_s) in.recorded_heel_y_m.push_back(sample(raw.points[heel_role], tt));
   if (raw.has_point[toe_role] && static_cast<int>(raw.points[toe_role].size()) == n && n >= 2)
     for (double tt : in.out_t_s) in.recorded_toe_y_m.push_back(sample(raw.points[toe_role], tt));
+  const SagittalTrial& f = t.filtered;
   if (f.has_point[heel_role] && static_cast<int>(f.points[heel_role].size()) == n) {
     for (const auto& p : f.points[heel_role])
       if (p.allFinite() && !(p.y() >= in.heel_marker_flat_height_m)) in.heel_marker_flat_height_m = p.y();
   }
+}
 
-  // The intact side's previous swing (echo): its latest toe-off and heel contact before this toe-off.
-  if (has(ss, PointRole::kRightHip) && has(ss, PointRole::kRightKnee) && has(ss, PointRole::kRightAnkle)) {
-    double to = kNaN, hc = kNaN;
-    for (const GaitEvent& e : f.events) {
-      if (e.side != ss || e.time_s > in.toe_off_s + 1e-9) continue;
-      if (e.type == EventType::kToeOff) to = e.time_s, hc = kNaN;
-      else if (std::isfinite(to)) hc = e.time_s;
-    }
-    if (std::isfinite(to) && std::isfinite(hc) && to >= js.t_s.front() && hc <= js.t_s.back()) {
-      const auto& hp = f.P(RoleOf(ss, PointRole::kRightHip));
-      const auto& kn = f.P(RoleOf(ss, PointRole::kRightKnee));
-      const auto& an = f.P(RoleOf(ss, PointRole::kRightAnkle));
-      std::vector<double> q3(n);
-      bool ok = true;
-      for (int k = 0; k < n && ok; ++k) {
-        if (!(hp[k].allFinite() && kn[k].allFinite() && an[k].allFinite())) {
-          ok = false;
-          break;
-        }
-        const Eigen::Vector2d th = kn[k] - hp[k], sh = an[k] - kn[k];
-        double a = WrapAngle(std::atan2(sh.y(), sh.x()) - std::atan2(th.y(), th.x()), kPi);
-        if (k > 0) a += kTwoPi * std::round((q3[k - 1] - a) / kTwoPi);
-        q3[k] = a;
-      }
-      if (ok) {
-        const std::vector<double> qd = Differentiate(q3, dt), qdd = Differentiate(qd, dt);
-        IntactKneeSwing ik;
-        ik.toe_off_s = to;
-        ik.heel_contact_s = hc;
-        ik.q3 = QuinticHermite(js.t_s[0], dt, q3.data(), qd.data(), qdd.data(), n);
-        in.intact_knee = std::move(ik);
-      }
-    }
+// Step 5, the intact knee for echo: the stance side's latest toe-off and heel contact before this
+// toe-off, and its knee angle over the trial from its hip, knee and ankle markers.
+std::optional<IntactKneeSwing> FindIntactKneeSwing(const ProcessedTrial& t, double toe_off_s, double dt) {
+  const JointStates& js = t.states;
+  const SagittalTrial& f = t.filtered;
+  const int n = js.NumFrames();
+  const Side ss = Other(f.prosthetic_side);
+  if (!(HasPoint(f, n, ss, PointRole::kRightHip) && HasPoint(f, n, ss, PointRole::kRightKnee) &&
+        HasPoint(f, n, ss, PointRole::kRightAnkle)))
+    return std::nullopt;
+  double to = kNaN, hc = kNaN;
+  for (const GaitEvent& e : f.events) {
+    if (e.side != ss || e.time_s > toe_off_s + 1e-9) continue;
+    if (e.type == EventType::kToeOff) to = e.time_s, hc = kNaN;
+    else if (std::isfinite(to)) hc = e.time_s;
   }
+  if (!(std::isfinite(to) && std::isfinite(hc) && to >= js.t_s.front() && hc <= js.t_s.back())) return std::nullopt;
+  const auto& hp = f.P(RoleOf(ss, PointRole::kRightHip));
+  const auto& kn = f.P(RoleOf(ss, PointRole::kRightKnee));
+  const auto& an = f.P(RoleOf(ss, PointRole::kRightAnkle));
+  std::vector<double> q3(n);
+  for (int k = 0; k < n; ++k) {
+    if (!(hp[k].allFinite() && kn[k].allFinite() && an[k].allFinite())) return std::nullopt;
+    const Eigen::Vector2d th = kn[k] - hp[k], sh = an[k] - kn[k];
+    double a = WrapAngle(std::atan2(sh.y(), sh.x()) - std::atan2(th.y(), th.x()), kPi);
+    if (k > 0) a += kTwoPi * std::round((q3[k - 1] - a) / kTwoPi);
+    q3[k] = a;
+  }
+  const std::vector<double> qd = Differentiate(q3, dt), qdd = Differentiate(qd, dt);
+  IntactKneeSwing ik;
+  ik.toe_off_s = to;
+  ik.heel_contact_s = hc;
+  ik.q3 = QuinticHermite(js.t_s[0], dt, q3.data(), qd.data(), qdd.data(), n);
+  return ik;
+}
 
-  // Reference of the method and the inertial motion (paper II-C) of the recorded swing.
-  in.t1_s = in.toe_off_s + 0.25 * sw.duration_s();
-  in.t2_s = in.toe_off_s + 0.75 * sw.duration_s();
+// Step 6, the method's reference of the recorded swing: mid-swing t1, t2 (25-75 % of the swing
+// when the recorded knee has no flexion peak) and the inertial motion (paper II-C) with the run's
+// prosthesis, or why there is none.
+void SetInertialMotion(const ProcessedTrial& t, int swing_index, const PrepareOptions& opt, SwingInputs& in) {
+  const double duration_s = t.swings[swing_index].duration_s();
+  in.t1_s = in.toe_off_s + 0.25 * duration_s;
+  in.t2_s = in.toe_off_s + 0.75 * duration_s;
   try {
     const SwingReference ref = MakeSwingReference(t, swing_index);
     in.t1_s = ref.t1_s;
@@ -492,6 +519,35 @@ SwingInputs PrepareSwing(const ProcessedTrial& t, int swing_index, const Prepare
     in.inertial_error = e.what();
     in.notes.push_back("no inertial motion: " + in.inertial_error + "; mid-swing taken as 25-75 % of the swing");
   }
+}
+
+}  // namespace
+
+SwingInputs PrepareSwing(const ProcessedTrial& t, int swing_index, const PrepareOptions& opt) {
+  SwingInputs in;
+  in.window() = MakeSwingWindow(t, swing_index);
+  const std::string what = "swing " + std::to_string(swing_index) + " of " + t.trial.id;
+  // 1. Window and output times; the sensed states and the recorded knee over the span.
+  const SwingSpan sp = CheckSwingSpan(t, in.window(), what);
+  in.out_t_s = OutputTimes(t.states, in.window());
+  const JointStates& js = t.states;
+  const int k0 = sp.k0, m = sp.m;
+  in.q1 = QuinticHermite(sp.t0_s, sp.dt_s, &js.q1[k0], &js.q1_dot[k0], &js.q1_ddot[k0], m);
+  in.q2 = QuinticHermite(sp.t0_s, sp.dt_s, &js.q2[k0], &js.q2_dot[k0], &js.q2_ddot[k0], m);
+  in.q3_ref = QuinticHermite(sp.t0_s, sp.dt_s, &js.q3[k0], &js.q3_dot[k0], &js.q3_ddot[k0], m);
+  // 2. Body and prosthesis.
+  in.body = MakeSubjectBody(t);
+  in.intact_knee_to_sole_m = IntactKneeToSole(t);
+  in.prosthesis = ResolveProsthesis(opt.prosthesis, in.body, in.intact_knee_to_sole_m);
+  // 3. Stance chain and the model's q1, q2.
+  in.chain = FitStanceChain(t, in.first_frame, in.last_frame, opt.stance);
+  SetModelAngles(t, sp, opt.stance, what, in);
+  // 4. Recorded heel and toe.
+  SetRecordedMarkers(t, sp.dt_s, in);
+  // 5. The intact side's previous swing (echo).
+  in.intact_knee = FindIntactKneeSwing(t, in.toe_off_s, sp.dt_s);
+  // 6. Mid-swing and the inertial motion of the recorded swing.
+  SetInertialMotion(t, swing_index, opt, in);
   return in;
 }
 
