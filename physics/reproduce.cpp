@@ -166,20 +166,25 @@ std::string Table(const std::vector<std::vector<std::string>>& rows) {
 
 }  // namespace
 
-ReproduceResult Reproduce(const TrialLibrary& lib, const ReproduceOptions& opt, const ProgressFn& progress) {
-  opt.settings.Validate();
-  ReproduceResult out;
-  out.steady.name = "steady";
-  out.termination.name = "termination";
-  out.initiation.name = "initiation";
-  const auto t0 = Clock::now();
-  const AnalysisResult an = CalcAnalysis(lib, opt.analysis);
-  const FittedMaps maps = MakeFittedMaps(an);
-  for (const auto& n : an.notes) out.notes.push_back("analysis: " + n);
-  const auto t1 = Clock::now();
-  out.seconds_maps = Seconds(t0, t1);
+namespace {
 
-  // Jobs: one swing per trial of the three conditions.
+// Step 1, the maps: core's analysis of the library (Eq. (14) per subject and cadence and on
+// initiation, Eq. (16) on the steady training cadences), its notes kept.
+struct ReproduceMaps {
+  AnalysisResult analysis;
+  FittedMaps fitted;
+};
+ReproduceMaps FitReproduceMaps(const TrialLibrary& lib, const ReproduceOptions& opt, ReproduceResult& out) {
+  ReproduceMaps m;
+  m.analysis = CalcAnalysis(lib, opt.analysis);
+  m.fitted = MakeFittedMaps(m.analysis);
+  for (const auto& n : m.analysis.notes) out.notes.push_back("analysis: " + n);
+  return m;
+}
+
+// Step 2, the job list: one swing per trial of the three conditions (steady trials only at the
+// condition's cadences), each with the A of Eq. (14) its fixed controller uses (header comment).
+std::vector<Job> MakeJobs(const TrialLibrary& lib, const ReproduceOptions& opt, const AnalysisResult& an, ReproduceResult& out) {
   std::vector<Job> jobs;
   for (const ProcessedTrial& t : lib.trials) {
     if (t.swings.empty()) continue;
@@ -208,104 +213,115 @@ ReproduceResult Reproduce(const TrialLibrary& lib, const ReproduceOptions& opt, 
     jobs.push_back(std::move(j));
   }
   if (jobs.empty()) throw InputError("data", "the library has no steady, termination or initiation trial to simulate");
+  return jobs;
+}
 
-  // Timed templates, one per subject.
-  std::map<std::string, std::optional<TimedTemplate>> templates;
-  std::map<std::string, std::string> template_errors;
+// The timed controllers' templates, one per subject (or why there is none).
+struct TimedTemplates {
+  std::map<std::string, std::optional<TimedTemplate>> by_subject;
+  std::map<std::string, std::string> errors;
+};
+TimedTemplates ChooseTemplates(const TrialLibrary& lib, const std::vector<Job>& jobs, const ReproduceOptions& opt) {
+  TimedTemplates tt;
   for (const Job& j : jobs) {
     const std::string& s = j.trial->trial.subject;
-    if (templates.count(s)) continue;
+    if (tt.by_subject.count(s)) continue;
     try {
-      templates[s] = ChooseTimedTemplate(lib, *j.trial, "", opt.prepare);
+      tt.by_subject[s] = ChooseTimedTemplate(lib, *j.trial, "", opt.prepare);
     } catch (const std::exception& e) {
-      templates[s] = std::nullopt;
-      template_errors[s] = e.what();
+      tt.by_subject[s] = std::nullopt;
+      tt.errors[s] = e.what();
     }
   }
+  return tt;
+}
 
-  // Example runs for the figures: the first trial (by id) of each kind.
-  std::map<std::pair<std::string, int>, std::string> figure_of;  // (trial, controller) -> figure
-  {
-    auto first = [&](Condition c, double cad) -> const ProcessedTrial* {
-      const ProcessedTrial* best = nullptr;
-      for (const Job& j : jobs)
-        if (j.trial->trial.condition == c && (std::isnan(cad) || j.cadence_spm == cad) && (!best || j.trial->trial.id < best->trial.id))
-          best = j.trial;
-      return best;
-    };
-    const char* names[] = {"fig10", "fig11", "fig12", "fig13"};
-    for (size_t i = 0; i < opt.steady_cadences_spm.size() && i < 4; ++i)
-      if (auto* t = first(Condition::kSteady, opt.steady_cadences_spm[i]))
-        figure_of[{t->trial.id, static_cast<int>(ControllerKind::kAdaptive)}] = names[i];
-    if (auto* t = first(Condition::kTermination, kNaN)) figure_of[{t->trial.id, static_cast<int>(ControllerKind::kAdaptive)}] = "fig16";
-    if (auto* t = first(Condition::kInitiation, kNaN)) {
-      figure_of[{t->trial.id, static_cast<int>(ControllerKind::kAdaptive)}] = "fig17";
-      figure_of[{t->trial.id, static_cast<int>(ControllerKind::kFixed)}] = "fig18";
-    }
-  }
-
-  std::mutex mu;
-  std::atomic<int> done{0};
-  const int total = static_cast<int>(jobs.size());
-  auto work = [&](size_t i) {
-    Job& j = jobs[i];
-    const ProcessedTrial& t = *j.trial;
-    std::optional<SwingInputs> in;
-    std::string prep_error;
-    try {
-      in = PrepareSwing(t, j.swing, opt.prepare);
-    } catch (const std::exception& e) {
-      prep_error = e.what();
-    }
-    for (ControllerKind k : opt.controllers) {
-      ConditionRun cr;
-      cr.trial = t.trial.id;
-      cr.subject = t.trial.subject;
-      cr.swing = j.swing;
-      cr.cadence_spm = j.cadence_spm;
-      cr.controller = k;
-      ControllerSpec spec;
-      spec.kind = k;
-      std::string err = prep_error;
-      if (err.empty()) {
-        if (k == ControllerKind::kAdaptive) spec.adaptive = maps.adaptive;
-        if (k == ControllerKind::kFixed) {
-          if (j.fixed) spec.fixed = *j.fixed;
-          else err = "map: " + j.fixed_note;
-        }
-        if (k == ControllerKind::kTimed) {
-          const auto& tt = templates[t.trial.subject];
-          if (tt) spec.timed = *tt;
-          else err = "controller: no timed template for " + t.trial.subject + ": " + template_errors[t.trial.subject];
-        }
-      }
-      if (!err.empty()) {
-        cr.status = RunStatus::kInvalidInput;
-        cr.message = err;
-        j.runs.push_back(std::move(cr));
-        continue;
-      }
-      SwingRun run = RunSwing(*in, spec, opt.settings);
-      cr.status = run.status;
-      cr.message = run.message;
-      cr.summary = run.summary;
-      j.runs.push_back(std::move(cr));
-      auto f = figure_of.find({t.trial.id, static_cast<int>(k)});
-      if (f != figure_of.end()) {
-        std::lock_guard<std::mutex> lock(mu);
-        out.figures[f->second] = std::move(run);
-      }
-    }
-    const int d = ++done;
-    if (progress) {
-      std::lock_guard<std::mutex> lock(mu);
-      progress(d, total);
-    }
+// The example runs for the figures: (trial, controller) -> figure, the first trial (by id) of each kind.
+using FigureRuns = std::map<std::pair<std::string, int>, std::string>;
+FigureRuns ChooseFigureRuns(const std::vector<Job>& jobs, const ReproduceOptions& opt) {
+  FigureRuns figure_of;
+  auto first = [&](Condition c, double cad) -> const ProcessedTrial* {
+    const ProcessedTrial* best = nullptr;
+    for (const Job& j : jobs)
+      if (j.trial->trial.condition == c && (std::isnan(cad) || j.cadence_spm == cad) && (!best || j.trial->trial.id < best->trial.id))
+        best = j.trial;
+    return best;
   };
-  ParallelFor(jobs.size(), WorkerCount(opt.threads, jobs.size()), work);
-  const auto t2 = Clock::now();
-  out.seconds_runs = Seconds(t1, t2);
+  const char* names[] = {"fig10", "fig11", "fig12", "fig13"};
+  for (size_t i = 0; i < opt.steady_cadences_spm.size() && i < 4; ++i)
+    if (auto* t = first(Condition::kSteady, opt.steady_cadences_spm[i]))
+      figure_of[{t->trial.id, static_cast<int>(ControllerKind::kAdaptive)}] = names[i];
+  if (auto* t = first(Condition::kTermination, kNaN)) figure_of[{t->trial.id, static_cast<int>(ControllerKind::kAdaptive)}] = "fig16";
+  if (auto* t = first(Condition::kInitiation, kNaN)) {
+    figure_of[{t->trial.id, static_cast<int>(ControllerKind::kAdaptive)}] = "fig17";
+    figure_of[{t->trial.id, static_cast<int>(ControllerKind::kFixed)}] = "fig18";
+  }
+  return figure_of;
+}
 
+// The controller of one run of a job, or why it cannot run ("map: ...", "controller: ...").
+ControllerSpec JobController(const Job& j, ControllerKind k, const FittedMaps& maps, const TimedTemplates& templates,
+                             std::string& err) {
+  ControllerSpec spec;
+  spec.kind = k;
+  if (!err.empty()) return spec;
+  const std::string& subject = j.trial->trial.subject;
+  if (k == ControllerKind::kAdaptive) spec.adaptive = maps.adaptive;
+  if (k == ControllerKind::kFixed) {
+    if (j.fixed) spec.fixed = *j.fixed;
+    else err = "map: " + j.fixed_note;
+  }
+  if (k == ControllerKind::kTimed) {
+    const auto& tt = templates.by_subject.at(subject);
+    if (tt) spec.timed = *tt;
+    else err = "controller: no timed template for " + subject + ": " + templates.errors.at(subject);
+  }
+  return spec;
+}
+
+// Step 3, the runs of one job: its swing prepared once, then every controller; the example runs
+// kept whole for the figures (under mu).
+void RunJob(Job& j, const ReproduceOptions& opt, const FittedMaps& maps, const TimedTemplates& templates,
+            const FigureRuns& figure_of, std::mutex& mu, ReproduceResult& out) {
+  const ProcessedTrial& t = *j.trial;
+  std::optional<SwingInputs> in;
+  std::string prep_error;
+  try {
+    in = PrepareSwing(t, j.swing, opt.prepare);
+  } catch (const std::exception& e) {
+    prep_error = e.what();
+  }
+  for (ControllerKind k : opt.controllers) {
+    ConditionRun cr;
+    cr.trial = t.trial.id;
+    cr.subject = t.trial.subject;
+    cr.swing = j.swing;
+    cr.cadence_spm = j.cadence_spm;
+    cr.controller = k;
+    std::string err = prep_error;
+    const ControllerSpec spec = JobController(j, k, maps, templates, err);
+    if (!err.empty()) {
+      cr.status = RunStatus::kInvalidInput;
+      cr.message = err;
+      j.runs.push_back(std::move(cr));
+      continue;
+    }
+    SwingRun run = RunSwing(*in, spec, opt.settings);
+    cr.status = run.status;
+    cr.message = run.message;
+    cr.summary = run.summary;
+    j.runs.push_back(std::move(cr));
+    auto f = figure_of.find({t.trial.id, static_cast<int>(k)});
+    if (f != figure_of.end()) {
+      std::lock_guard<std::mutex> lock(mu);
+      out.figures[f->second] = std::move(run);
+    }
+  }
+}
+
+// Step 4, the conditions' runs in the jobs' order, each condition sorted by cadence, trial and
+// controller; then the statistics per cadence (steady) or per controller (the others).
+void CollectRuns(std::vector<Job>& jobs, const ReproduceOptions& opt, ReproduceResult& out) {
   for (Job& j : jobs)
     for (auto& r : j.runs) {
       j.condition->runs.push_back(std::move(r));
@@ -318,6 +334,37 @@ ReproduceResult Reproduce(const TrialLibrary& lib, const ReproduceOptions& opt, 
   FillStats(out.steady, opt.controllers, true);
   FillStats(out.termination, opt.controllers, false);
   FillStats(out.initiation, opt.controllers, false);
+}
+
+}  // namespace
+
+ReproduceResult Reproduce(const TrialLibrary& lib, const ReproduceOptions& opt, const ProgressFn& progress) {
+  opt.settings.Validate();
+  ReproduceResult out;
+  out.steady.name = "steady";
+  out.termination.name = "termination";
+  out.initiation.name = "initiation";
+  const auto t0 = Clock::now();
+  const ReproduceMaps maps = FitReproduceMaps(lib, opt, out);
+  const auto t1 = Clock::now();
+  out.seconds_maps = Seconds(t0, t1);
+
+  std::vector<Job> jobs = MakeJobs(lib, opt, maps.analysis, out);
+  const TimedTemplates templates = ChooseTemplates(lib, jobs, opt);
+  const FigureRuns figure_of = ChooseFigureRuns(jobs, opt);
+  std::mutex mu;
+  std::atomic<int> done{0};
+  const int total = static_cast<int>(jobs.size());
+  ParallelFor(jobs.size(), WorkerCount(opt.threads, jobs.size()), [&](size_t i) {
+    RunJob(jobs[i], opt, maps.fitted, templates, figure_of, mu, out);
+    const int d = ++done;
+    if (progress) {
+      std::lock_guard<std::mutex> lock(mu);
+      progress(d, total);
+    }
+  });
+  out.seconds_runs = Seconds(t1, Clock::now());
+  CollectRuns(jobs, opt, out);
   return out;
 }
 
@@ -364,71 +411,79 @@ std::string InitiationVerdict(const ReproduceResult& r) {
   return o.str();
 }
 
-std::string ReproduceTables(const ReproduceResult& r) {
-  std::ostringstream o;
+namespace {
+
+// One of condition 1's tables: a row per cadence, a column per controller, value(stats) in each cell.
+template <class Value>
+std::string SteadyTable(const ReproduceResult& r, const char* title, Value value) {
   std::vector<ControllerKind> ks;
   for (const auto& s : r.steady.stats)
     if (std::find(ks.begin(), ks.end(), s.controller) == ks.end()) ks.push_back(s.controller);
-  auto steady_table = [&](const char* title, auto value) {
-    o << title << "\n";
-    std::vector<std::vector<std::string>> rows;
-    std::vector<std::string> head = {"cadence[spm]"};
-    for (ControllerKind k : ks) head.push_back(ToString(k));
-    rows.push_back(head);
-    std::vector<double> cads;
-    for (const auto& s : r.steady.stats)
-      if (std::find(cads.begin(), cads.end(), s.cadence_spm) == cads.end()) cads.push_back(s.cadence_spm);
-    for (double c : cads) {
-      std::vector<std::string> row = {Fmt(c, "%.0f")};
-      for (ControllerKind k : ks)
-        for (const auto& s : r.steady.stats)
-          if (s.cadence_spm == c && s.controller == k) row.push_back(value(s));
-      rows.push_back(row);
-    }
-    o << Table(rows) << "\n";
-  };
+  std::vector<std::vector<std::string>> rows;
+  std::vector<std::string> head = {"cadence[spm]"};
+  for (ControllerKind k : ks) head.push_back(ToString(k));
+  rows.push_back(head);
+  std::vector<double> cads;
+  for (const auto& s : r.steady.stats)
+    if (std::find(cads.begin(), cads.end(), s.cadence_spm) == cads.end()) cads.push_back(s.cadence_spm);
+  for (double c : cads) {
+    std::vector<std::string> row = {Fmt(c, "%.0f")};
+    for (ControllerKind k : ks)
+      for (const auto& s : r.steady.stats)
+        if (s.cadence_spm == c && s.controller == k) row.push_back(value(s));
+    rows.push_back(row);
+  }
+  return std::string(title) + "\n" + Table(rows) + "\n";
+}
+
+// Condition 2 or 3 as one table, a row per controller, beside the paper's numbers (clearance, knee).
+std::string ConditionTable(const ConditionResult& c, const char* title,
+                           std::map<ControllerKind, std::pair<std::string, std::string>> paper) {
+  std::vector<std::vector<std::string>> rows = {{"controller", "runs", "ok", "locked", "contact (scuff)",
+                                                 "min heel clearance[m]", "paper", "knee at heel contact[rad]", "paper",
+                                                 "asked flexion[rad]", "RMS vs recorded[rad]"}};
+  for (const auto& s : c.stats) {
+    auto p = paper.count(s.controller) ? paper[s.controller] : std::pair<std::string, std::string>{"", ""};
+    rows.push_back({ToString(s.controller), std::to_string(s.n), std::to_string(s.n_ok), std::to_string(s.n_locked),
+                    std::to_string(s.n_floor_contact) + " (" + std::to_string(s.n_scuff) + ")",
+                    MeanSdText(s.min_heel_clearance_mean_m, s.min_heel_clearance_sd_m),
+                    p.first, MeanSdText(s.knee_at_heel_contact_mean_rad, s.knee_at_heel_contact_sd_rad), p.second,
+                    MeanSdText(s.max_desired_flexion_mean_rad, s.max_desired_flexion_sd_rad), Fmt(s.rms_vs_reference_mean_rad)});
+  }
+  return std::string(title) + "\n" + Table(rows) + "\n";
+}
+
+}  // namespace
+
+std::string ReproduceTables(const ReproduceResult& r) {
+  std::ostringstream o;
   o << "Condition 1 (steady walking), one swing per trial, mean (SD) over the runs\n\n";
-  steady_table("Fig. 14  minimum heel clearance [m] (heel end of the prosthetic sole, whole swing)", [](const ConditionStats& s) {
+  o << SteadyTable(r, "Fig. 14  minimum heel clearance [m] (heel end of the prosthetic sole, whole swing)", [](const ConditionStats& s) {
     return MeanSdText(s.min_heel_clearance_mean_m, s.min_heel_clearance_sd_m);
   });
-  steady_table("Fig. 15  knee angle at heel contact [rad] (2 pi = 6.2832 straight)", [](const ConditionStats& s) {
+  o << SteadyTable(r, "Fig. 15  knee angle at heel contact [rad] (2 pi = 6.2832 straight)", [](const ConditionStats& s) {
     return MeanSdText(s.knee_at_heel_contact_mean_rad, s.knee_at_heel_contact_sd_rad);
   });
-  steady_table("Minimum toe clearance in mid-swing [m]", [](const ConditionStats& s) {
+  o << SteadyTable(r, "Minimum toe clearance in mid-swing [m]", [](const ConditionStats& s) {
     return MeanSdText(s.min_toe_clearance_mean_m, s.min_toe_clearance_sd_m);
   });
-  steady_table("Runs ok / locked at full extension / floor contact before heel contact (of which scuffs)",
-               [](const ConditionStats& s) {
-                 return std::to_string(s.n_ok) + "/" + std::to_string(s.n_locked) + "/" + std::to_string(s.n_floor_contact) +
-                        " (" + std::to_string(s.n_scuff) + ") of " + std::to_string(s.n);
-               });
-  steady_table("RMS of q3 against the inertial motion [rad]",
-               [](const ConditionStats& s) { return Fmt(s.rms_vs_inertial_mean_rad); });
-  steady_table("Deepest floor contact [m] (the foot into the floor before heel contact; - : none)",
-               [](const ConditionStats& s) { return Fmt(s.floor_contact_depth_max_m); });
-  steady_table("Largest knee flexion the controller asks for [rad], mean (SD)", [](const ConditionStats& s) {
+  o << SteadyTable(r, "Runs ok / locked at full extension / floor contact before heel contact (of which scuffs)",
+                   [](const ConditionStats& s) {
+                     return std::to_string(s.n_ok) + "/" + std::to_string(s.n_locked) + "/" + std::to_string(s.n_floor_contact) +
+                            " (" + std::to_string(s.n_scuff) + ") of " + std::to_string(s.n);
+                   });
+  o << SteadyTable(r, "RMS of q3 against the inertial motion [rad]",
+                   [](const ConditionStats& s) { return Fmt(s.rms_vs_inertial_mean_rad); });
+  o << SteadyTable(r, "Deepest floor contact [m] (the foot into the floor before heel contact; - : none)",
+                   [](const ConditionStats& s) { return Fmt(s.floor_contact_depth_max_m); });
+  o << SteadyTable(r, "Largest knee flexion the controller asks for [rad], mean (SD)", [](const ConditionStats& s) {
     return MeanSdText(s.max_desired_flexion_mean_rad, s.max_desired_flexion_sd_rad);
   });
-
-  auto other = [&](const ConditionResult& c, const char* title, std::map<ControllerKind, std::pair<std::string, std::string>> paper) {
-    o << title << "\n";
-    std::vector<std::vector<std::string>> rows = {{"controller", "runs", "ok", "locked", "contact (scuff)",
-                                                   "min heel clearance[m]", "paper", "knee at heel contact[rad]", "paper",
-                                                   "asked flexion[rad]", "RMS vs recorded[rad]"}};
-    for (const auto& s : c.stats) {
-      auto p = paper.count(s.controller) ? paper[s.controller] : std::pair<std::string, std::string>{"", ""};
-      rows.push_back({ToString(s.controller), std::to_string(s.n), std::to_string(s.n_ok), std::to_string(s.n_locked),
-                      std::to_string(s.n_floor_contact) + " (" + std::to_string(s.n_scuff) + ")",
-                      MeanSdText(s.min_heel_clearance_mean_m, s.min_heel_clearance_sd_m),
-                      p.first, MeanSdText(s.knee_at_heel_contact_mean_rad, s.knee_at_heel_contact_sd_rad), p.second,
-                      MeanSdText(s.max_desired_flexion_mean_rad, s.max_desired_flexion_sd_rad), Fmt(s.rms_vs_reference_mean_rad)});
-    }
-    o << Table(rows) << "\n";
-  };
-  other(r.termination, "Condition 2 (termination of walking: the last step)",
-        {{ControllerKind::kAdaptive, {"0.0732 (0.00445)", "6.28 (0.00368)"}}});
-  other(r.initiation, "Condition 3 (initiation of walking: the first step)",
-        {{ControllerKind::kAdaptive, {"0.148 (0.00717)", "4.73 (0.0877)"}}, {ControllerKind::kFixed, {"0.0269 (0.00451)", "6.01 (0.00807)"}}});
+  o << ConditionTable(r.termination, "Condition 2 (termination of walking: the last step)",
+                      {{ControllerKind::kAdaptive, {"0.0732 (0.00445)", "6.28 (0.00368)"}}});
+  o << ConditionTable(r.initiation, "Condition 3 (initiation of walking: the first step)",
+                      {{ControllerKind::kAdaptive, {"0.148 (0.00717)", "4.73 (0.0877)"}},
+                       {ControllerKind::kFixed, {"0.0269 (0.00451)", "6.01 (0.00807)"}}});
   o << InitiationVerdict(r) << "\n";
   o << r.num_runs << " runs in " << Fmt(r.seconds_runs, "%.2f") << " s (maps fitted in " << Fmt(r.seconds_maps, "%.2f")
     << " s)\n";
