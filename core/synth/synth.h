@@ -90,7 +90,7 @@ Recording SynthesizeTrial(const SynthSubject& subject, const SynthTrialSpec& spe
 // Every trial of BuiltinTrialSpecs() for BuiltinSubjects(seed).
 std::vector<Recording> SynthesizeLibrary(uint64_t seed = kBuiltinSeed);
 
-// Normative relations the synthesizer walks by (sources in synth.cpp).
+// Normative relations the synthesizer walks by (sources in normative.cpp).
 double NormativeStepLength_m(double cadence_spm, double height_m);  // heel to heel
 double NormativeSpeed_m_s(double cadence_spm, double height_m);     // step length x cadence / 60
 double NormativeStanceFraction(double speed_m_s);                   // stance / stride
