@@ -152,19 +152,23 @@ TEST_F(BuiltinLibrary, FloorContactsHaveKindAndDepth) {
       if (d > 0 && in) break;
       if (d <= 0) in = true, deepest = std::max(deepest, -d);
     }
-    EXPECT_NEAR(c.depth_m, deepest, 1e-12);
+    EXPECT_EQ(c.depth_m, deepest);  // the same numbers: exact
   }
-  // The summary's flexions are those of the series.
+  // The summary's flexions are those of the series: 2 pi - q rounds monotonically in q, so the
+  // largest of 2 pi - q3 is exactly 2 pi - (smallest q3).
   double min_q3 = 1e9, min_q3d = 1e9;
   for (size_t k = 0; k < r.series.size(); ++k) min_q3 = std::min(min_q3, r.series.q3_rad[k]), min_q3d = std::min(min_q3d, r.series.q3d_rad[k]);
-  EXPECT_NEAR(r.summary.max_knee_flexion_rad, kTwoPi - min_q3, 1e-12);
-  EXPECT_NEAR(r.summary.max_desired_knee_flexion_rad, kTwoPi - min_q3d, 1e-12);
+  EXPECT_EQ(r.summary.max_knee_flexion_rad, kTwoPi - min_q3);
+  EXPECT_EQ(r.summary.max_desired_knee_flexion_rad, kTwoPi - min_q3d);
 }
 
 // The two engines at the default accuracy (1e-3 local error per step) agree on the library's swings:
-// they run one integrator and differ only in the right-hand side, Simbody's realization or Eq. (19)
-// (measured: 8.9e-16 rad over 78 swings; with odeint across the knots the closed form was 39 mrad
-// off a 1e-10 reference).
+// they run one integrator and differ only in the right-hand side, Simbody's realization or Eq. (19),
+// which agree to 3.6e-14 relative (SwingModel.KneeAccelerationMatchesEq19ForRandomStates). Measured
+// over 78 swings: 8.9e-16 rad (1 ulp of q3 ~ 2 pi) and lock times 5.6e-16 s apart. Held to 1e-13
+// rad and 1e-13 s, about 100 ulps: a step taken differently by one engine (a gap of the order of the
+// local error, 1e-6 rad and more) or a right-hand side that differs beyond rounding fails it. (Whether
+// the integrator itself is right is test_knee_integrator.cpp's question.)
 TEST_F(BuiltinLibrary, EnginesAgreeAtTheDefaultAccuracy) {
   const FittedMaps maps = FitMapsOnLibrary(*lib_, ProsthesisParams{});
   ControllerSpec c;
@@ -186,8 +190,8 @@ TEST_F(BuiltinLibrary, EnginesAgreeAtTheDefaultAccuracy) {
   }
   std::printf("%d swings: largest |q3 Simbody - closed form| %.2e rad, lock times %.2e s apart\n", runs, worst_q3, worst_lock);
   ASSERT_GT(runs, 50);
-  EXPECT_LT(worst_q3, 1e-2);
-  EXPECT_LT(worst_lock, 1e-3);
+  EXPECT_LT(worst_q3, 1e-13);
+  EXPECT_LT(worst_lock, 1e-13);
 }
 
 TEST_F(BuiltinLibrary, EveryControllerRunsOnSteadyWalking) {
@@ -203,10 +207,11 @@ TEST_F(BuiltinLibrary, EveryControllerRunsOnSteadyWalking) {
       EXPECT_NE(run.message.find("echo"), std::string::npos) << run.message;
     }
   }
-  // Replay follows the recorded knee exactly.
+  // Replay follows the recorded knee exactly: its q3 is the recorded knee's interpolant at the same
+  // times, so the RMS against it is 0 (no tolerance: any difference is a change of replay).
   for (const ConditionRun& run : result_->steady.runs) {
     if (run.controller == ControllerKind::kReplay) {
-      EXPECT_LT(run.summary.rms_error_vs_reference_rad, 1e-9) << run.trial;
+      EXPECT_EQ(run.summary.rms_error_vs_reference_rad, 0.0) << run.trial;
     }
   }
 }

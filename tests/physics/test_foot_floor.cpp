@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include "core/error.h"
@@ -11,7 +12,13 @@
 namespace kneesim {
 namespace {
 
-constexpr double kTol_m = 2e-5;  // Bullet's collision margins (1e-5 m) round the block's corners
+// Bullet measures the foot's hull grown by its collision margin (kMargin_m in foot_floor.cpp), so
+// its distances are the exact ones less 1e-5 m: measured -1.000000000e-05 m on every case here,
+// level or tilted, above the floor or into it (GJK and EPA), to 1e-15 m. The tests hold that offset
+// to 1e-9 m: far above the rounding, far below anything a clearance shows (0.1 mm), and any change
+// of the margin, the hull or the query fails it.
+constexpr double kMargin_m = 1e-5;
+constexpr double kTol_m = 1e-9;
 
 TEST(FootFloor, LevelBlockAtKnownHeights) {
   FootGeometry f;  // 0.258 m long, 0.068 m high
@@ -20,9 +27,10 @@ TEST(FootFloor, LevelBlockAtKnownHeights) {
   for (double h : {0.3, 0.1, 0.02, 0.001, -0.004, -0.01}) {
     const FootFloor ff(l3, f);
     const FootFloorDistance d = ff.Query(Eigen::Vector2d(0.7, l3 + h), -kPi / 2);
-    EXPECT_NEAR(d.distance_m, h, kTol_m) << "sole at " << h;
+    std::printf("level sole at %+.3f m: Bullet %+.9e m off, point %+.9e m off\n", h, d.distance_m - h, d.foot_point.y() - h);
+    EXPECT_NEAR(d.distance_m, h - kMargin_m, kTol_m) << "sole at " << h;
     if (h > 0) {
-      EXPECT_NEAR(d.foot_point.y(), 0.0 + h, kTol_m);
+      EXPECT_NEAR(d.foot_point.y(), h - kMargin_m, kTol_m);
     }
   }
 }
@@ -30,6 +38,7 @@ TEST(FootFloor, LevelBlockAtKnownHeights) {
 TEST(FootFloor, TiltedFootMatchesLowestVertex) {
   std::mt19937 rng(7);
   auto U = [&](double a, double b) { return std::uniform_real_distribution<double>(a, b)(rng); };
+  double worst_d = 0, worst_p = 0, lo = 1, hi = -1;
   for (int i = 0; i < 200; ++i) {
     FootGeometry f;
     f.length_m = U(0.15, 0.3);
@@ -45,10 +54,14 @@ TEST(FootFloor, TiltedFootMatchesLowestVertex) {
     const FootFloorDistance d = ff.Query(knee, phi3);
     const double expected = FootPlaneDistance(l3, f, knee, phi3);
     if (expected < -0.05) continue;  // deep overlaps are not what the foot check meets
-    EXPECT_NEAR(d.distance_m, expected, kTol_m) << "case " << i << " phi3 " << phi3;
-    // The reported point is the foot's lowest vertex (or on the edge through it).
-    EXPECT_NEAR(d.foot_point.y(), expected, 1e-4) << "case " << i;
+    worst_d = std::max(worst_d, std::abs(d.distance_m - expected));
+    lo = std::min(lo, d.distance_m - expected), hi = std::max(hi, d.distance_m - expected);
+    worst_p = std::max(worst_p, std::abs(d.foot_point.y() - expected));
+    EXPECT_NEAR(d.distance_m, expected - kMargin_m, kTol_m) << "case " << i << " phi3 " << phi3;
+    // The reported point is the foot's lowest vertex (or on the edge through it), on the grown hull.
+    EXPECT_NEAR(d.foot_point.y(), expected - kMargin_m, kTol_m) << "case " << i;
   }
+  std::printf("200 tilted feet: Bullet distance %.3e m off (%+.9e .. %+.9e), lowest point %.3e m off\n", worst_d, lo, hi, worst_p);
 }
 
 TEST(FootFloor, OutlineIsConvexWithTheToeRaisedByTheSpring) {
@@ -77,7 +90,7 @@ TEST(FootFloor, OutlineIsConvexWithTheToeRaisedByTheSpring) {
   const Eigen::Vector2d toe = Link3Point(knee, phi3, v[kFootToe].x(), v[kFootToe].y());
   EXPECT_NEAR(ball.y() - toe.y(), 0.275 * f.length_m * std::sin(a) - 0.015 * std::cos(a), 1e-12);
   const FootFloor ff(l3, f);
-  EXPECT_NEAR(ff.Query(knee, phi3).distance_m, toe.y(), kTol_m);
+  EXPECT_NEAR(ff.Query(knee, phi3).distance_m, toe.y() - kMargin_m, kTol_m);
   EXPECT_GT(ff.Query(knee, phi3).along_sole, 0.99);
 }
 

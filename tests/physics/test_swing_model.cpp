@@ -2,7 +2,9 @@
 // knee, the lock at full extension, and the closed-form integration of the same swing.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <random>
 #include <thread>
 
@@ -57,6 +59,7 @@ TEST(SwingModel, KneeAccelerationMatchesEq19ForRandomStates) {
   std::mt19937 rng(20240501);
   auto U = [&](double a, double b) { return std::uniform_real_distribution<double>(a, b)(rng); };
   SwingModel model(MaleBodySegments(1.74, 70));
+  constexpr double kRelTol = 5e-13;
   double worst = 0, worst_rolling = 0;
   for (int i = 0; i < 300; ++i) {
     IntactState s;
@@ -76,7 +79,10 @@ TEST(SwingModel, KneeAccelerationMatchesEq19ForRandomStates) {
     const double a_sb = model.CalcKneeAcceleration(in, 0.0, q3, q3_dot, tau, st);
     const double a_cf = CalcKneeAcceleration(s, q3, q3_dot, l1, l2, p, tau);
     worst = std::max(worst, std::abs(a_sb - a_cf) / std::max(std::abs(a_cf), 1.0));
-    ASSERT_NEAR(a_sb, a_cf, 1e-9 * std::max(std::abs(a_cf), 1.0)) << "state " << i;
+    // Simbody's recursion and the closed form round differently: measured at most 1.6e-14
+    // (fixed pivot) and 3.6e-14 (rocker and damping) relative over the 300 states, 70-160 eps;
+    // held to 5e-13, 14 times that. A wrong term of Eq. (19) is off by far more.
+    ASSERT_NEAR(a_sb, a_cf, kRelTol * std::max(std::abs(a_cf), 1.0)) << "state " << i;
     // Rolling rocker and the damping of Eq. (20).
     const double R = U(0.0, 0.5), kf = U(0.0, 20.0);
     st.gains.kf_Nms_per_rad = kf;
@@ -84,7 +90,7 @@ TEST(SwingModel, KneeAccelerationMatchesEq19ForRandomStates) {
     const double b_sb = model.CalcKneeAcceleration(inr, 0.0, q3, q3_dot, tau, st);
     const double b_cf = CalcModelKneeAcceleration(s, q3, q3_dot, l1, l2, R, p, tau, kf);
     worst_rolling = std::max(worst_rolling, std::abs(b_sb - b_cf) / std::max(std::abs(b_cf), 1.0));
-    ASSERT_NEAR(b_sb, b_cf, 1e-9 * std::max(std::abs(b_cf), 1.0)) << "state " << i;
+    ASSERT_NEAR(b_sb, b_cf, kRelTol * std::max(std::abs(b_cf), 1.0)) << "state " << i;
   }
   std::printf("largest relative difference Simbody vs Eq. (19): %.2e (fixed pivot), %.2e (rocker + damping)\n", worst,
               worst_rolling);
@@ -116,12 +122,21 @@ TEST(SwingModel, FreeKneeConservesEnergyWithHipAndThighHeld) {
     swing = std::max(swing, std::abs(tr.q3_rad[i] - tr.q3_rad[0]));
   }
   EXPECT_GT(swing, 1.0);  // it really swings
-  EXPECT_LT(drift / scale, 1e-6) << "energy drift " << drift << " J";
+  // At accuracy 1e-8 (local error of q3 relative to 1 + |q3| ~ 7) over 2 s: measured drift
+  // 1.3e-10 of m3 g lg3; held to 1e-9, 7.5 times that.
+  EXPECT_LT(drift / scale, 1e-9) << "energy drift " << drift << " J";
   // Simbody's own energy of link 3 agrees up to a constant.
   const double es0 = model.CalcLink3Energy(in, 0.0, tr.q3_rad[0], tr.q3_dot_rad_s[0]);
+  double gap_e = 0;
+  for (size_t i = 0; i < tr.t_s.size(); i += 20)
+    gap_e = std::max(gap_e, std::abs(model.CalcLink3Energy(in, tr.t_s[i], tr.q3_rad[i], tr.q3_dot_rad_s[i]) - es0 -
+                                     (energy(tr.q3_rad[i], tr.q3_dot_rad_s[i]) - e0)));
+  std::printf("energy drift %.2e of m3 g lg3, Simbody's energy vs closed form %.2e of it\n", drift / scale, gap_e / scale);
+  // Both are the energy of the same state: rounding only, measured 4.8e-15 of m3 g lg3 (the
+  // point masses' 10 kg and positions against m3 lg3 and J); held to 1e-13, 20 times that.
   for (size_t i = 0; i < tr.t_s.size(); i += 20)
     EXPECT_NEAR(model.CalcLink3Energy(in, tr.t_s[i], tr.q3_rad[i], tr.q3_dot_rad_s[i]) - es0,
-                energy(tr.q3_rad[i], tr.q3_dot_rad_s[i]) - e0, 1e-6 * scale);
+                energy(tr.q3_rad[i], tr.q3_dot_rad_s[i]) - e0, 1e-13 * scale);
 }
 
 TEST(SwingModel, LocksAtFullExtensionWithZeroTorque) {
@@ -182,12 +197,22 @@ TEST(SwingModel, SimbodyAndClosedFormIntegrationAgree) {
   const SimTrace b = IntegrateClosedForm(in, target, st);
   ASSERT_TRUE(a.completed && b.completed);
   ASSERT_EQ(a.q3_rad.size(), b.q3_rad.size());
+  double gap_q = 0, gap_v = 0;
   for (size_t i = 0; i < a.q3_rad.size(); ++i) {
-    EXPECT_NEAR(a.q3_rad[i], b.q3_rad[i], 1e-5) << "t = " << a.t_s[i];
-    EXPECT_NEAR(a.q3_dot_rad_s[i], b.q3_dot_rad_s[i], 1e-4) << "t = " << a.t_s[i];
+    gap_q = std::max(gap_q, std::abs(a.q3_rad[i] - b.q3_rad[i]));
+    gap_v = std::max(gap_v, std::abs(a.q3_dot_rad_s[i] - b.q3_dot_rad_s[i]));
   }
-  EXPECT_NEAR(a.positive_work_J, b.positive_work_J, 1e-3);
-  EXPECT_NEAR(a.negative_work_J, b.negative_work_J, 1e-3);
+  std::printf("Simbody - closed form: %.2e rad, %.2e rad/s, work %.2e J and %.2e J\n", gap_q, gap_v,
+              std::abs(a.positive_work_J - b.positive_work_J), std::abs(a.negative_work_J - b.negative_work_J));
+  // One integrator, right-hand sides equal to rounding (3.6e-14 relative, above): measured 0 rad,
+  // 8.9e-16 rad/s (1 ulp) and 2.2e-16 J. Held to about 100 ulps of each (q3 ~ 6.4 rad, q3_dot up
+  // to ~10 rad/s, work ~ 1 J): a different step or a different right-hand side fails it.
+  for (size_t i = 0; i < a.q3_rad.size(); ++i) {
+    EXPECT_NEAR(a.q3_rad[i], b.q3_rad[i], 1e-13) << "t = " << a.t_s[i];
+    EXPECT_NEAR(a.q3_dot_rad_s[i], b.q3_dot_rad_s[i], 2e-13) << "t = " << a.t_s[i];
+  }
+  EXPECT_NEAR(a.positive_work_J, b.positive_work_J, 5e-14);
+  EXPECT_NEAR(a.negative_work_J, b.negative_work_J, 5e-14);
 }
 
 TEST(SwingModel, RunsOnManyThreadsGiveIdenticalResults) {
