@@ -94,7 +94,7 @@ struct InertialOptions {
   double rel_tol = 1e-8;            // relative error tolerance of the ODE; allowed (0, 1e-3]
   // abs and rel ODE tolerance while searching T_Q (grid and Brent); the reported J(T_Q) and motion
   // use abs_tol, rel_tol. J differs between 1e-6 and 1e-8 by ~1e-9 rad^2 s, three orders below its
-  // variation between grid points, and T_Q by < 1e-4 s (a test checks this). Allowed (0, 1e-3].
+  // variation between grid points, and T_Q within Brent's resolution (a test checks this). Allowed (0, 1e-3].
   double search_tol = 1e-6;
   int grid_points = 17;             // t_Q values of the coarse grid before refinement; allowed [3, 1000]
   bool search_whole_swing = false;  // grid over toe-off..heel contact instead of [t1, t2]

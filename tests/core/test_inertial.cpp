@@ -84,13 +84,16 @@ TEST(QuinticHermite, ReproducesAQuinticAndItsDerivatives) {
     qdd.push_back(fdd(0.1 * k));
   }
   const QuinticHermite h(0.0, 0.1, q.data(), qd.data(), qdd.data(), 11);
+  // Exact but for rounding, which the coefficients' divisions by dt^3..dt^5 amplify in the
+  // derivatives: measured 3.1e-16, 5.2e-15 and 1.8e-13 (values of order 1); held to about 10
+  // times that. Value and Eval evaluate the same polynomial the same way: equal.
   for (double t = 0; t <= 1.0; t += 0.0137) {
     double a, b, c;
     h.Eval(t, a, b, c);
-    EXPECT_NEAR(a, f(t), 1e-12);
-    EXPECT_NEAR(b, fd(t), 1e-10);
-    EXPECT_NEAR(c, fdd(t), 1e-9);
-    EXPECT_NEAR(h.Value(t), a, 1e-15);
+    EXPECT_NEAR(a, f(t), 3e-15);
+    EXPECT_NEAR(b, fd(t), 5e-14);
+    EXPECT_NEAR(c, fdd(t), 2e-12);
+    EXPECT_EQ(h.Value(t), a);
   }
 }
 
@@ -100,11 +103,14 @@ TEST(QuinticHermite, IsC2AcrossKnotsAndMatchesSamples) {
   for (int k = 0; k < 5; ++k) {
     const double t = 1.0 + 0.01 * k;
     for (double eps : {-1e-13, 0.0, 1e-13}) {  // either side of the frame (q''' is ~1e8 here)
+      // The samples moved by 1e-13 s along the derivatives (|q_dot| <= 3, |q_ddot| <= 5,
+      // |q'''| ~ 9e7): measured 3.0e-13, 6.7e-13 and 8.9e-6; held to 3-4 times that, below what
+      // a jump of a derivative across the frame would show.
       double a, b, c;
       h.Eval(t + eps, a, b, c);
-      EXPECT_NEAR(a, q[k], 1e-10);
-      EXPECT_NEAR(b, qd[k], 1e-7);
-      EXPECT_NEAR(c, qdd[k], 1e-4);
+      EXPECT_NEAR(a, q[k], 1e-12);
+      EXPECT_NEAR(b, qd[k], 2e-12);
+      EXPECT_NEAR(c, qdd[k], 3e-5);
     }
   }
 }
@@ -117,11 +123,12 @@ TEST(KneeDynamics, AccelerationWithFixedHipIsAPendulumAboutTheKnee) {
   for (double q3 : {kTwoPi - 1.0, kTwoPi, kTwoPi + 0.2, 5.0}) {
     const double phi3 = s.q1 + s.q2 + q3;
     const double expected = -p.mass_kg * kGravity_m_s2 * p.com_from_knee_m * std::cos(phi3) / p.h33_kgm2();
-    EXPECT_NEAR(CalcKneeAcceleration(s, q3, 0.0, 0.85, 0.42, p), expected, 1e-12);
+    // The same products in another order: measured equal; 1e-14 is a few ulps of the ~20 rad/s^2.
+    EXPECT_NEAR(CalcKneeAcceleration(s, q3, 0.0, 0.85, 0.42, p), expected, 1e-14);
   }
-  // A torque adds tau / h33.
+  // A torque adds tau / h33 (9.8 rad/s^2; measured equal, held to a few ulps).
   EXPECT_NEAR(CalcKneeAcceleration(s, kTwoPi, 0.0, 0.85, 0.42, p, 2.0) - CalcKneeAcceleration(s, kTwoPi, 0.0, 0.85, 0.42, p),
-              2.0 / p.h33_kgm2(), 1e-12);
+              2.0 / p.h33_kgm2(), 1e-14);
 }
 
 TEST(KneeDynamics, TorqueFreeKneeConservesEnergyWithFixedHip) {
@@ -141,8 +148,9 @@ TEST(KneeDynamics, TorqueFreeKneeConservesEnergyWithFixedHip) {
   };
   const double e0 = energy(kTwoPi - 1.0, 0.5);
   double swing_amplitude = 0;
+  // At the ODE's tolerance 1e-8 over 0.7 s: measured 3.0e-12 of |E|; held to 3e-11, 10 times that.
   for (size_t i = 0; i < times.size(); ++i) {
-    EXPECT_NEAR(energy(tr.q3_rad[i], tr.q3_dot_rad_s[i]), e0, 1e-6 * std::abs(e0)) << "t = " << times[i];
+    EXPECT_NEAR(energy(tr.q3_rad[i], tr.q3_dot_rad_s[i]), e0, 3e-11 * std::abs(e0)) << "t = " << times[i];
     swing_amplitude = std::max(swing_amplitude, std::abs(tr.q3_rad[i] - (kTwoPi - 1.0)));
   }
   EXPECT_GT(swing_amplitude, 0.5);  // the pendulum really swung
@@ -161,29 +169,36 @@ TEST(InertialMotion, ViaPointSolutionPassesThroughTheViaPointAndReversesInTime) 
   const KneeTrajectory at = CalcInertialTrajectory(ref, p, im.t_q_s, q_via, w_via, {im.t_q_s - 1e-4, im.t_q_s, im.t_q_s + 1e-4});
   EXPECT_EQ(at.q3_rad[1], q_via);
   EXPECT_EQ(at.q3_dot_rad_s[1], w_via);
-  EXPECT_NEAR(at.q3_rad[0], q_via - 1e-4 * w_via, 1e-6);
-  EXPECT_NEAR(at.q3_rad[2], q_via + 1e-4 * w_via, 1e-6);
+  // Taylor to second order, 1e-4 s either side: the third-order term and the ODE's error remain,
+  // measured 9.6e-12 rad; held to 1e-10.
+  const double acc_via = CalcKneeAcceleration(ref.Intact(im.t_q_s), q_via, w_via, ref.l1_m, ref.l2_m, p);
+  EXPECT_NEAR(at.q3_rad[0], q_via - 1e-4 * w_via + 0.5e-8 * acc_via, 1e-10);
+  EXPECT_NEAR(at.q3_rad[2], q_via + 1e-4 * w_via + 0.5e-8 * acc_via, 1e-10);
   // Time reversal: forward from the state the backward leg reached at toe-off gives the same motion.
   const KneeTrajectory fwd = CalcInertialTrajectory(ref, p, ref.toe_off_s, im.q3_toe_off_rad, im.q3_dot_toe_off_rad_s, im.t_s);
+  // Two integrations at the ODE's tolerance (1e-8): measured 3.9e-11 rad and 1.7e-10 rad/s forward,
+  // 1.5e-10 rad backward; held to 1e-9 rad and 2e-9 rad/s (0.1 and 0.2 kOdeTol).
   for (size_t k = 0; k < im.t_s.size(); ++k) {
-    EXPECT_NEAR(fwd.q3_rad[k], im.q3_rad[k], 100 * kOdeTol) << "t = " << im.t_s[k];
-    EXPECT_NEAR(fwd.q3_dot_rad_s[k], im.q3_dot_rad_s[k], 1000 * kOdeTol) << "t = " << im.t_s[k];
+    EXPECT_NEAR(fwd.q3_rad[k], im.q3_rad[k], 0.1 * kOdeTol) << "t = " << im.t_s[k];
+    EXPECT_NEAR(fwd.q3_dot_rad_s[k], im.q3_dot_rad_s[k], 0.2 * kOdeTol) << "t = " << im.t_s[k];
   }
   // And backward from heel contact reproduces it too.
   const size_t last = im.t_s.size() - 1;
   const KneeTrajectory bwd = CalcInertialTrajectory(ref, p, im.t_s[last], im.q3_rad[last], im.q3_dot_rad_s[last], im.t_s);
-  for (size_t k = 0; k < im.t_s.size(); ++k) EXPECT_NEAR(bwd.q3_rad[k], im.q3_rad[k], 100 * kOdeTol);
+  for (size_t k = 0; k < im.t_s.size(); ++k) EXPECT_NEAR(bwd.q3_rad[k], im.q3_rad[k], 0.1 * kOdeTol);
 }
 
 TEST(InertialMotion, TQIsTheBestOfADenseScanAndItsCostIsReported) {
   const SwingReference ref = WalkingSwing().Reference();
   const ProsthesisParams p;
   const InertialMotion im = CalcInertialMotion(ref, p);
-  EXPECT_NEAR(CalcViaPointCost(ref, p, im.t_q_s), im.cost_rad2s, 1e-12);
+  EXPECT_EQ(CalcViaPointCost(ref, p, im.t_q_s), im.cost_rad2s);  // the same evaluation at the full tolerance
   EXPECT_GE(im.cost_rad2s, 0.0);
+  // No via time of a dense scan does better (J = 1.8e-6 rad^2 s; the closest scan point is 2.2e-9
+  // above it). 1e-12 allows only the ODE's noise between evaluations, not a missed minimum.
   for (int i = 0; i <= 200; ++i) {
     const double t = ref.t1_s + (ref.t2_s - ref.t1_s) * i / 200.0;
-    EXPECT_GE(CalcViaPointCost(ref, p, t), im.cost_rad2s - 1e-9) << "t_Q = " << t;
+    EXPECT_GE(CalcViaPointCost(ref, p, t), im.cost_rad2s - 1e-12) << "t_Q = " << t;
   }
   // J is the integral of the squared error over [t1, t2]: compare with Simpson on the trajectory.
   std::vector<double> times;
@@ -198,7 +213,9 @@ TEST(InertialMotion, TQIsTheBestOfADenseScanAndItsCostIsReported) {
     j += (i == 0 || i == n ? 1 : (i % 2 ? 4 : 2)) * e * e;
   }
   j *= (ref.t2_s - ref.t1_s) / n / 3.0;
-  EXPECT_NEAR(j, im.cost_rad2s, 1e-4 * im.cost_rad2s + 1e-12);
+  // Simpson on 400 intervals of an integrand whose fourth derivative jumps at every frame:
+  // measured 1.6e-6 of J; held to 1e-5 of J.
+  EXPECT_NEAR(j, im.cost_rad2s, 1e-5 * im.cost_rad2s + 1e-15);
 }
 
 TEST(InertialMotion, SearchToleranceDoesNotMoveTQ) {
@@ -207,8 +224,12 @@ TEST(InertialMotion, SearchToleranceDoesNotMoveTQ) {
   full.search_tol = full.abs_tol;
   const InertialMotion a = CalcInertialMotion(ref, {});
   const InertialMotion b = CalcInertialMotion(ref, {}, full);
-  EXPECT_NEAR(a.t_q_s, b.t_q_s, 1e-4);
-  EXPECT_NEAR(a.cost_rad2s, b.cost_rad2s, 1e-3 * b.cost_rad2s + 1e-12);
+  // Measured: the same T_Q and J (both searches end on the same point). Held to Brent's own
+  // resolution at this T_Q, 2^(1 - bits) (T_Q - t1) + 2^(-1 - bits) s (4e-5 s), and J to 1e-5 of
+  // itself (at a minimum a T_Q within that resolution changes J to second order only).
+  const double brent_s = std::ldexp(1.0, 1 - full.brent_bits) * (b.t_q_s - ref.t1_s) + std::ldexp(1.0, -1 - full.brent_bits);
+  EXPECT_NEAR(a.t_q_s, b.t_q_s, brent_s);
+  EXPECT_NEAR(a.cost_rad2s, b.cost_rad2s, 1e-5 * b.cost_rad2s);
 }
 
 TEST(InertialMotion, PhaseErrorsAreMeansOverThePhases) {
@@ -226,17 +247,21 @@ TEST(InertialMotion, PhaseErrorsAreMeansOverThePhases) {
     for (int i = 0; i <= n; ++i) s += (i == 0 || i == n ? 0.5 : 1.0) * std::abs(ref.KneeRef(times[i]) - tr.q3_rad[i]);
     return s / n;
   };
-  EXPECT_NEAR(im.phase_error.initial_rad, mean_abs(ref.toe_off_s, ref.t1_s), 1e-5);
+  // The trapezoid rule's error: measured 2.2e-9, 2.5e-6 and 2.0e-8 rad; mid-swing's is the
+  // largest because |e| has kinks there (the inertial motion crosses the measured knee). Held to
+  // about 4 times each.
+  EXPECT_NEAR(im.phase_error.initial_rad, mean_abs(ref.toe_off_s, ref.t1_s), 1e-8);
   EXPECT_NEAR(im.phase_error.mid_rad, mean_abs(ref.t1_s, ref.t2_s), 1e-5);
-  EXPECT_NEAR(im.phase_error.terminal_rad, mean_abs(ref.t2_s, ref.heel_contact_s), 1e-5);
+  EXPECT_NEAR(im.phase_error.terminal_rad, mean_abs(ref.t2_s, ref.heel_contact_s), 1e-7);
 }
 
 TEST(InertialMotion, T1IsMaximumFlexionAndT2MaximumExtensionVelocity) {
   const AnalyticSwing a;
   const SwingReference ref = a.Reference();
-  EXPECT_NEAR(ref.t1_s, 0.35, 1e-4);  // sin^2 peaks at (t - 0.1) / 0.5 = 1/2
+  // Brent on the interpolant stops within about 2^-29 t (6.5e-10 s; measured 4.9e-13 and 6.9e-12 s).
+  EXPECT_NEAR(ref.t1_s, 0.35, 1e-9);  // sin^2 peaks at (t - 0.1) / 0.5 = 1/2
   // q3_dot = -0.7 pi/0.5 sin(2 pi (t - 0.1)/0.5) is largest at (t - 0.1)/0.5 = 3/4.
-  EXPECT_NEAR(ref.t2_s, 0.475, 1e-3);
+  EXPECT_NEAR(ref.t2_s, 0.475, 1e-9);
 }
 
 TEST(InertialMotion, DegenerateSwingsGiveClearErrors) {

@@ -127,7 +127,9 @@ double Mean(const std::vector<double>& v) { return std::accumulate(v.begin(), v.
 
 TEST(Anthropometry, DeLevaMaleProportions) {
   const BodySegments b = MaleBodySegments(1.741, 73.0);  // de Leva's reference male
-  constexpr double kTol = 1e-9;
+  // The same products as the table's, rounded alike or one ulp apart: measured at most 2.2e-16 on
+  // values up to 10.3 (kg); 1e-14 is 5 ulps of 10. A wrong table entry is off by 1e-4 and more.
+  constexpr double kTol = 1e-14;
   EXPECT_NEAR(b.thigh.length_m, 0.4222, kTol);
   EXPECT_NEAR(b.thigh.mass_kg, 0.1416 * 73.0, kTol);
   EXPECT_NEAR(b.thigh.com_from_proximal_m, 0.4095 * 0.4222, kTol);
@@ -137,7 +139,7 @@ TEST(Anthropometry, DeLevaMaleProportions) {
   EXPECT_NEAR(b.foot.length_m, 0.2581, kTol);
   EXPECT_NEAR(b.foot.mass_kg, 0.0137 * 73.0, kTol);
   // Head + arms + trunk: the rest of the body (100 % - 2 legs).
-  EXPECT_NEAR(b.hat.mass_kg, 73.0 * (1.0 - 2 * (0.1416 + 0.0433 + 0.0137)), 1e-9);
+  EXPECT_NEAR(b.hat.mass_kg, 73.0 * (1.0 - 2 * (0.1416 + 0.0433 + 0.0137)), 3e-14);  // 44 kg: measured 1 ulp (7.1e-15)
   EXPECT_GT(b.hat.com_from_proximal_m, 0.25);  // CoM above mid-hip, below the shoulders
   EXPECT_LT(b.hat.com_from_proximal_m, b.shoulder_height_m);
   EXPECT_GT(b.hat.inertia_kgm2, 1.0);
@@ -148,9 +150,10 @@ TEST(Anthropometry, DeLevaMaleProportions) {
 
 TEST(Anthropometry, ScalesWithStatureAndMass) {
   const BodySegments a = MaleBodySegments(1.6, 60.0), b = MaleBodySegments(1.8, 80.0);
-  EXPECT_NEAR(b.thigh.length_m / a.thigh.length_m, 1.8 / 1.6, 1e-12);
-  EXPECT_NEAR(b.shank.mass_kg / a.shank.mass_kg, 80.0 / 60.0, 1e-12);
-  EXPECT_NEAR(b.foot.inertia_kgm2 / a.foot.inertia_kgm2, (80.0 / 60.0) * std::pow(1.8 / 1.6, 2), 1e-12);
+  // Ratios of products rounded alike: measured at most 2.2e-16 (1 ulp of 1.3); held to 1e-15.
+  EXPECT_NEAR(b.thigh.length_m / a.thigh.length_m, 1.8 / 1.6, 1e-15);
+  EXPECT_NEAR(b.shank.mass_kg / a.shank.mass_kg, 80.0 / 60.0, 1e-15);
+  EXPECT_NEAR(b.foot.inertia_kgm2 / a.foot.inertia_kgm2, (80.0 / 60.0) * std::pow(1.8 / 1.6, 2), 1e-15);
 }
 
 TEST(Anthropometry, RejectsImpossibleBodies) {
@@ -188,8 +191,8 @@ TEST(Synth, LibraryHoldsTheProtocol) {
     EXPECT_EQ(r.tags.at("subject"), Subjects()[specs[i].subject].id);
     EXPECT_EQ(r.tags.at("trial"), std::to_string(specs[i].trial));
     EXPECT_EQ(std::stod(r.tags.at("cadence_spm")), specs[i].cadence_spm);
-    EXPECT_NEAR(r.subject_info.at("height_m"), Subjects()[specs[i].subject].height_m, 1e-12);
-    EXPECT_NEAR(r.subject_info.at("mass_kg"), Subjects()[specs[i].subject].mass_kg, 1e-12);
+    EXPECT_EQ(r.subject_info.at("height_m"), Subjects()[specs[i].subject].height_m);  // copies: exact
+    EXPECT_EQ(r.subject_info.at("mass_kg"), Subjects()[specs[i].subject].mass_kg);
     ASSERT_TRUE(r.markers.has_value());
     EXPECT_EQ(r.markers->rate_hz, 100.0);
     ASSERT_EQ(r.markers->NumMarkers(), 15);
@@ -279,8 +282,9 @@ TEST(Synth, SubjectsMatchThePaper) {
       m.push_back(s.mass_kg);
       EXPECT_LT(std::abs(s.height_m - 1.74), 3 * 0.05) << s.id;
       EXPECT_LT(std::abs(s.mass_kg - 65.9), 3 * 9.2) << s.id;
-      EXPECT_NEAR(s.body.thigh.length_m, 0.4222 / 1.741 * s.height_m, 1e-12) << s.id;
-      EXPECT_NEAR(s.body.thigh.mass_kg, 0.1416 * s.mass_kg, 1e-12) << s.id;
+      // de Leva's proportions, rounded alike or an ulp apart (measured 5.6e-17 m, 0 kg).
+      EXPECT_NEAR(s.body.thigh.length_m, 0.4222 / 1.741 * s.height_m, 1e-15) << s.id;
+      EXPECT_NEAR(s.body.thigh.mass_kg, 0.1416 * s.mass_kg, 4e-15) << s.id;
     }
     auto sd = [](const std::vector<double>& v) {
       const double mu = Mean(v);
@@ -288,10 +292,12 @@ TEST(Synth, SubjectsMatchThePaper) {
       for (double x : v) ss += (x - mu) * (x - mu);
       return std::sqrt(ss / (v.size() - 1));
     };
-    EXPECT_NEAR(Mean(h), 1.74, 1e-9);
-    EXPECT_NEAR(sd(h), 0.05, 1e-9);
-    EXPECT_NEAR(Mean(m), 65.9, 1e-9);
-    EXPECT_NEAR(sd(m), 9.2, 1e-9);
+    // Standardised to the paper's mean and SD: rounding only, measured at most 2.2e-16 m and
+    // 1.4e-14 kg (1 ulp of 65.9); held to about 4 ulps of each.
+    EXPECT_NEAR(Mean(h), 1.74, 1e-15);
+    EXPECT_NEAR(sd(h), 0.05, 1e-15);
+    EXPECT_NEAR(Mean(m), 65.9, 6e-14);
+    EXPECT_NEAR(sd(m), 9.2, 6e-14);
     EXPECT_EQ(subjects[0].id, "S1");
     EXPECT_EQ(subjects[5].id, "S6");
   }
@@ -349,9 +355,11 @@ TEST(Synth, FeetNeverPenetrateTheFloor) {
 }
 
 TEST(Synth, EventsWhereTheFeetMeetAndLeaveTheFloor) {
-  // Heel marker at its flat-foot height at heel contact, toe marker at its height at toe-off,
-  // within 5 mm; both feet alternate; segment lengths stay rigid (the legs are never stretched).
-  constexpr double kTol_m = 0.005;
+  // Heel marker at its flat-foot height at heel contact, toe marker at its height at toe-off (the
+  // marker interpolated linearly between the 100 Hz frames: measured 1.0 and 1.07 mm off over the
+  // library; held to 2 mm); both feet alternate; segment lengths stay rigid (the legs are never
+  // stretched).
+  constexpr double kTol_m = 0.002;
   for (const Recording& r : LibraryAndExtremes()) {
     const MarkerData& md = *r.markers;
     const SynthSubject& s = SubjectOf(r);
@@ -375,12 +383,12 @@ TEST(Synth, EventsWhereTheFeetMeetAndLeaveTheFloor) {
         first = false;
       }
     }
-    for (const std::string p : {"R", "L"}) {  // sagittal thigh and shank lengths, 1 um
+    for (const std::string p : {"R", "L"}) {  // sagittal thigh and shank lengths: measured 5e-16 m off, held to 4e-15 m
       const int gt = Marker(md, p + "GT"), kn = Marker(md, p + "KNE"), an = Marker(md, p + "ANK");
       for (int f = 0; f < md.num_frames; f += 7) {
         const Eigen::Vector2d thigh = (md.At(f, kn) - md.At(f, gt)).head<2>(), shank = (md.At(f, an) - md.At(f, kn)).head<2>();
-        ASSERT_NEAR(thigh.norm(), s.body.thigh.length_m, 1e-6) << r.id << " frame " << f;
-        ASSERT_NEAR(shank.norm(), s.body.shank.length_m, 1e-6) << r.id << " frame " << f;
+        ASSERT_NEAR(thigh.norm(), s.body.thigh.length_m, 4e-15) << r.id << " frame " << f;
+        ASSERT_NEAR(shank.norm(), s.body.shank.length_m, 4e-15) << r.id << " frame " << f;
       }
     }
   }
@@ -510,7 +518,7 @@ TEST(Synth, InitiationStartsFromStandingRightFootFirst) {
     const auto right = TrueSwings(r, Side::kRight), left = TrueSwings(r, Side::kLeft);
     ASSERT_GE(right.size(), 1u) << r.id;
     ASSERT_GE(left.size(), 1u) << r.id;
-    EXPECT_NEAR(right[0].first, first.time_s, 1e-12);
+    EXPECT_EQ(right[0].first, first.time_s);  // the same event
     EXPECT_GT(left[0].first, right[0].second) << r.id << ": the left foot leaves after the right lands";
     // The pipeline finds that first swing; its knee flexes less than in steady walking at the
     // same cadence (same subject, mean of its five steady trials), by at least 1 deg.
