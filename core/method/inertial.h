@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "core/method/swing_window.h"
 #include "core/types.h"
 
 namespace kneesim {
@@ -64,18 +65,12 @@ class QuinticHermite {
   std::vector<std::array<double, 6>> coef_;  // per interval, powers of (t - t_k): c0..c5
 };
 
-// The measured motion of one prosthetic-side swing, ready for the method: interpolants, window,
-// t1 and t2 of Eq. (5). Built once per swing; read-only afterwards.
-struct SwingReference {
-  std::string trial_id;
-  int swing_index = 0;          // index into ProcessedTrial::swings
-  double toe_off_s = kNaN;      // start of the swing
-  double heel_contact_s = kNaN; // end of the swing
-  double t1_s = kNaN;           // maximum knee flexion (minimum q3), Eq. (5)
-  double t2_s = kNaN;           // maximum knee extension velocity (maximum q3_dot) after t1, Eq. (5)
+// The measured motion of one prosthetic-side swing, ready for the method: its window (toe-off and
+// heel contact within the interpolants' range, t1 and t2 of Eq. (5) from the recorded knee) and
+// interpolants. Built once per swing; read-only afterwards.
+struct SwingReference : SwingWindow {
   double l1_m = kNaN;           // stance leg length (ankle to hip)
   double l2_m = kNaN;           // thigh length (hip to knee)
-  int first_frame = 0;          // first trial frame inside the swing
   std::vector<double> frame_t_s;  // times of the trial frames inside [toe_off_s, heel_contact_s]
   QuinticHermite q1, q2, q3;    // measured q1, q2 and knee q3 (rad) over the swing and one frame beyond
 
@@ -84,8 +79,9 @@ struct SwingReference {
   double KneeRef(double t_s) const { return q3.Value(t_s); }
 };
 
-// Builds the reference of one swing from joint states. Throws InputError (field "swing") for a
-// swing that cannot be used: too few frames, non-finite or non-uniformly sampled states, a knee
+// Builds the reference of one swing from joint states (the window's identity: trial_id and
+// swing_index only; the ProcessedTrial overload also fills subject, condition and cadence). Throws
+// InputError (field "swing") for a swing that cannot be used: too few frames, non-finite or non-uniformly sampled states, a knee
 // without a flexion peak inside the swing, no extension after it, or lengths that are not
 // positive.
 SwingReference MakeSwingReference(const JointStates& states, const Swing& swing, double l1_m, double l2_m,
@@ -98,7 +94,7 @@ struct InertialOptions {
   double rel_tol = 1e-8;            // relative error tolerance of the ODE; allowed (0, 1e-3]
   // abs and rel ODE tolerance while searching T_Q (grid and Brent); the reported J(T_Q) and motion
   // use abs_tol, rel_tol. J differs between 1e-6 and 1e-8 by ~1e-9 rad^2 s, three orders below its
-  // variation between grid points, and T_Q by < 1e-4 s (a test checks this). Allowed (0, 1e-3].
+  // variation between grid points, and T_Q within Brent's resolution (a test checks this). Allowed (0, 1e-3].
   double search_tol = 1e-6;
   int grid_points = 17;             // t_Q values of the coarse grid before refinement; allowed [3, 1000]
   bool search_whole_swing = false;  // grid over toe-off..heel contact instead of [t1, t2]
@@ -120,12 +116,8 @@ struct CostMinimum {
   double cost_rad2s = kNaN;  // J, in rad^2 s
 };
 
-// The inertial motion of one swing (paper II-C).
-struct InertialMotion {
-  std::string trial_id;
-  int swing_index = 0;
-  double toe_off_s = kNaN, heel_contact_s = kNaN;
-  double t1_s = kNaN, t2_s = kNaN;         // window of Eq. (5)
+// The inertial motion of one swing (paper II-C), with the window of its SwingReference.
+struct InertialMotion : SwingWindow {
   double t_q_s = kNaN;                     // T_Q, Eq. (5)
   double cost_rad2s = kNaN;                // J(T_Q) = integral over [t1, t2] of (q3_ref - q3_IM)^2 dt, rad^2 s
   std::vector<CostMinimum> local_minima;   // every refined local minimum of J (search tolerance), best first
