@@ -150,23 +150,10 @@ int SelectSwing(const ProcessedTrial& t, const SimulateRequest& req) {
   return req.swing;
 }
 
-double EquivalentPendulumLength(const ProsthesisParams& p) {
-  return (p.inertia_kgm2 + p.mass_kg * p.com_from_knee_m * p.com_from_knee_m) / (p.mass_kg * p.com_from_knee_m);
-}
-
 std::string PendulumKey(double length_m) {
   char buf[40];
   std::snprintf(buf, sizeof buf, "%.12g", length_m);
   return buf;
-}
-
-ProsthesisParams PendulumOfLength(double length_m) {
-  ProsthesisParams p;
-  p.mass_kg = 1.0;
-  p.com_from_knee_m = 0.5 * length_m;
-  p.inertia_kgm2 = 0.25 * length_m * length_m;
-  p.length_m = std::max(p.length_m, p.com_from_knee_m);
-  return p;
 }
 
 ProsthesisParams FitProsthesis(const ProsthesisSettings& s) {

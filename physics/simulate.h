@@ -80,18 +80,9 @@ int SelectSwing(const ProcessedTrial& t, const SimulateRequest& req);
 // ResolveLink3 for the set length (Table I's 0.501 m when unset), added masses included.
 ProsthesisParams FitProsthesis(const ProsthesisSettings& s);
 
-// The equivalent pendulum length L = (I3 + m3 lg3^2) / (m3 lg3) of link 3, in m. With the thigh and
-// the stance leg prescribed, the torque-free knee of Eq. (4) depends on the prosthesis only through
-// 1/L: the inertial motions, the synergy and the fitted maps are the same for every prosthesis of
-// the same L (only the torques of Eq. (21) differ).
-double EquivalentPendulumLength(const ProsthesisParams& p);
 // The key of an L in the caches: L to 12 significant digits (prostheses that agree that far share
 // their fits and inertial motions).
 std::string PendulumKey(double length_m);
-// A link 3 whose equivalent pendulum length is L and nothing else: m3 = 1 kg, lg3 = L / 2,
-// I3 = L^2 / 4. Fits and inertial motions are computed with it, so that every prosthesis of one
-// key gets the same numbers whatever its mass.
-ProsthesisParams PendulumOfLength(double length_m);
 
 // Fits the knee maps (Eqs. (14), (16)) on the library's steady swings of the training classes
 // (unset: DefaultTrainCadences; empty: every class) and its initiation swings, with prosthesis p.

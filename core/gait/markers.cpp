@@ -170,6 +170,13 @@ const std::vector<MarkerMap>& MarkerPresets() {
   static const std::vector<MarkerMap> kPresets = [] {
     using R = PointRole;
     std::vector<MarkerMap> p;
+    // The knee, ankle, heel and toe labels that Plug-in Gait and Helen Hayes share.
+    const auto add_legs = [](MarkerMap& m) {
+      const std::pair<R, const char*> legs[] = {
+          {R::kRightKnee, "RKNE"}, {R::kLeftKnee, "LKNE"}, {R::kRightAnkle, "RANK"}, {R::kLeftAnkle, "LANK"},
+          {R::kRightHeel, "RHEE"}, {R::kLeftHeel, "LHEE"}, {R::kRightToe, "RTOE"},   {R::kLeftToe, "LTOE"}};
+      for (const auto& [role, label] : legs) m.labels[static_cast<int>(role)] = {label};
+    };
     // The marker set of the Schreiber & Moissenet (2019) recordings in ../shared/gait.
     p.push_back(MakeMap("schreiber-moissenet", {{R::kRightHip, {"R_FTC"}},
                                                 {R::kLeftHip, {"L_FTC"}},
@@ -187,28 +194,14 @@ const std::vector<MarkerMap>& MarkerPresets() {
     p.push_back(MakeMap("plug-in-gait",
                         {{R::kRightHip, {"RHJC", "RGT", "RTRO", "HJCR(RASI,LASI,RPSI,LPSI)", "HJCR(RASI,LASI,SACR)"}},
                          {R::kLeftHip, {"LHJC", "LGT", "LTRO", "HJCL(RASI,LASI,RPSI,LPSI)", "HJCL(RASI,LASI,SACR)"}},
-                         {R::kRightKnee, {"RKNE"}},
-                         {R::kLeftKnee, {"LKNE"}},
-                         {R::kRightAnkle, {"RANK"}},
-                         {R::kLeftAnkle, {"LANK"}},
-                         {R::kRightHeel, {"RHEE"}},
-                         {R::kLeftHeel, {"LHEE"}},
-                         {R::kRightToe, {"RTOE"}},
-                         {R::kLeftToe, {"LTOE"}},
                          {R::kTrunk, {"C7", "T10", "CLAV", "STRN", "RSHO+LSHO"}}}));
+    add_legs(p.back());
     // Helen Hayes (Kadaba et al. 1990) as Motion Analysis names it: the same lower-body labels,
     // the pelvis from the ASIS and the sacrum marker V.Sacral (VSAC).
     p.push_back(MakeMap("helen-hayes", {{R::kRightHip, {"HJCR(RASI,LASI,VSAC)", "HJCR(RASI,LASI,SACR)", "RGT", "RTRO"}},
                                         {R::kLeftHip, {"HJCL(RASI,LASI,VSAC)", "HJCL(RASI,LASI,SACR)", "LGT", "LTRO"}},
-                                        {R::kRightKnee, {"RKNE"}},
-                                        {R::kLeftKnee, {"LKNE"}},
-                                        {R::kRightAnkle, {"RANK"}},
-                                        {R::kLeftAnkle, {"LANK"}},
-                                        {R::kRightHeel, {"RHEE"}},
-                                        {R::kLeftHeel, {"LHEE"}},
-                                        {R::kRightToe, {"RTOE"}},
-                                        {R::kLeftToe, {"LTOE"}},
                                         {R::kTrunk, {"C7", "RSHO+LSHO"}}}));
+    add_legs(p.back());
     // The paper's 15 markers (Sano & Wada II-A): greater trochanter, knees, ankles, heels,
     // fifth metatarsals, toes, shoulders and back. The built-in synthesizer emits these.
     p.push_back(MakeMap("sano-wada", {{R::kRightHip, {"RGT"}},

@@ -312,6 +312,19 @@ void ProsthesisParams::Validate() const {
   CheckRange("inertia_kgm2", inertia_kgm2, kProsthesisInertiaRange_kgm2, "kg m^2");
 }
 
+double EquivalentPendulumLength(const ProsthesisParams& p) {
+  return (p.inertia_kgm2 + p.mass_kg * p.com_from_knee_m * p.com_from_knee_m) / (p.mass_kg * p.com_from_knee_m);
+}
+
+ProsthesisParams PendulumOfLength(double length_m) {
+  ProsthesisParams p;
+  p.mass_kg = 1.0;
+  p.com_from_knee_m = 0.5 * length_m;
+  p.inertia_kgm2 = 0.25 * length_m * length_m;
+  p.length_m = std::max(p.length_m, p.com_from_knee_m);
+  return p;
+}
+
 void InertialOptions::Validate() const {
   CheckRange("abs_tol", abs_tol, 0.0, 1e-3, "", true);
   CheckRange("rel_tol", rel_tol, 0.0, 1e-3, "", true);

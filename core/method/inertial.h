@@ -50,6 +50,16 @@ struct ProsthesisParams {
   double h33_kgm2() const { return inertia_kgm2 + mass_kg * com_from_knee_m * com_from_knee_m; }  // I3 + m3 lg3^2
 };
 
+// The equivalent pendulum length L = (I3 + m3 lg3^2) / (m3 lg3) of link 3, in m. With the thigh and
+// the stance leg prescribed, the torque-free knee of Eq. (4) depends on the prosthesis only through
+// 1/L: the inertial motions, the synergy and the fitted maps are the same for every prosthesis of
+// the same L (only the torques of Eq. (21) differ).
+double EquivalentPendulumLength(const ProsthesisParams& p);
+// A link 3 whose equivalent pendulum length is L and nothing else: m3 = 1 kg, lg3 = L / 2,
+// I3 = L^2 / 4. Fits and inertial motions are computed with it, so that every prosthesis of one
+// key gets the same numbers whatever its mass.
+ProsthesisParams PendulumOfLength(double length_m);
+
 // Stance-leg and thigh motion at one instant (the intact side's reference q12^r).
 struct IntactState {
   double q1 = 0, q1_dot = 0, q1_ddot = 0;  // rad, rad/s, rad/s^2

@@ -18,16 +18,6 @@
 namespace kneesim {
 namespace {
 
-// A prosthesis of equivalent pendulum length L (as physics/simulate.h's PendulumOfLength).
-ProsthesisParams OfLength(double length_m) {
-  ProsthesisParams p;
-  p.mass_kg = 1.0;
-  p.com_from_knee_m = 0.5 * length_m;
-  p.inertia_kgm2 = 0.25 * length_m * length_m;
-  p.length_m = std::max(p.length_m, p.com_from_knee_m);
-  return p;
-}
-
 TEST(InertialWarm, MatchesTheColdSearchAndItsMaps) {
   const TrialLibrary lib = LoadTrials({}, {});
   std::vector<const ProcessedTrial*> trials;
@@ -52,7 +42,7 @@ TEST(InertialWarm, MatchesTheColdSearchAndItsMaps) {
   ASSERT_GT(seeds.size(), 200u);
   for (double length : {0.44, 0.55, 0.67}) {
     AnalysisOptions ao;
-    ao.prosthesis = OfLength(length);
+    ao.prosthesis = PendulumOfLength(length);
     double worst_tq = 0, worst_q3 = 0;
     int switched = 0, n = 0;
     std::mutex mu;

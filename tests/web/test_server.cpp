@@ -104,8 +104,9 @@ TEST(WebServer, SimulateReturnsRunSummaryAndSeries) {
   EXPECT_EQ(j["request"]["prosthesis"]["mass_kg"], 1.0);
   // Kept in a variable: a range-for over a temporary's member reads freed memory (ASan found it).
   const json params = Json(c->Get("/api/parameters"));
-  for (const auto& q : params["parameters"])
+  for (const auto& q : params["parameters"]) {
     if (q["name"] == "controller") EXPECT_EQ(j["request"]["controller"], q["default"]);
+  }
   // The summary keys the parameters list.
   for (const auto& k : params["summary_keys"]) EXPECT_TRUE(j["summary"].contains(k)) << k;
   // The stored run is the same.
