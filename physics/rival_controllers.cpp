@@ -73,6 +73,13 @@ void PhaseMap::Knee(double phi, double& q, double& dq) const {
 }
 
 RivalFits FitRivalControllers(const TrialLibrary& lib, const std::vector<double>& train, const PrepareOptions& opt) {
+  std::vector<const ProcessedTrial*> trials;
+  for (const ProcessedTrial& t : lib.trials) trials.push_back(&t);
+  return FitRivalControllers(trials, lib.source, train, opt);
+}
+
+RivalFits FitRivalControllers(const std::vector<const ProcessedTrial*>& trials, const std::string& source,
+                              const std::vector<double>& train, const PrepareOptions& opt) {
   RivalFits out;
   PrepareOptions po = opt;
   po.inertial_motion = false;
@@ -81,7 +88,8 @@ RivalFits FitRivalControllers(const TrialLibrary& lib, const std::vector<double>
   std::vector<std::vector<Sample>> by_swing;
   double th_mid = 0, th_scale = 0;
   int n_trials = 0;
-  for (const ProcessedTrial& t : lib.trials) {
+  for (const ProcessedTrial* tp : trials) {
+    const ProcessedTrial& t = *tp;
     if (t.trial.condition != Condition::kSteady || t.swings.empty()) continue;
     const double cad = TrialCadence(t);
     if (!train.empty() && std::none_of(train.begin(), train.end(), [&](double c) { return std::abs(c - cad) < 2.5; }))
@@ -127,7 +135,7 @@ RivalFits FitRivalControllers(const TrialLibrary& lib, const std::vector<double>
     Unusable(std::to_string(out.num_swings) + " steady swings; at least 3 are needed");
   std::string cads;
   for (double c : train) cads += (cads.empty() ? "" : ", ") + FormatNumber(c);
-  out.source = std::to_string(out.num_swings) + " steady swings of " + lib.source + " at " +
+  out.source = std::to_string(out.num_swings) + " steady swings of " + source + " at " +
                (cads.empty() ? std::string("every cadence") : cads + " steps/min");
 
   // ---- impedance: least squares per state on the torque the recorded knee needs.

@@ -87,5 +87,9 @@ struct RivalFits {
 // needed). Throws InputError code "unusable" naming "controller" when the library has too few.
 RivalFits FitRivalControllers(const TrialLibrary& lib, const std::vector<double>& train_cadences_spm,
                               const PrepareOptions& opt = {});
+// The same on a list of trials (the Simulator's training set: the library's or the uploads),
+// source naming them in RivalFits::source.
+RivalFits FitRivalControllers(const std::vector<const ProcessedTrial*>& trials, const std::string& source,
+                              const std::vector<double>& train_cadences_spm, const PrepareOptions& opt = {});
 
 }  // namespace kneesim

@@ -350,6 +350,43 @@ std::shared_ptr<const ProcessedTrial> Simulator::ChooseTrial(const SimulateReque
   return nullptr;  // not reached
 }
 
+Simulator::TrainingData Simulator::Training(const SimulateRequest& r) const {
+  TrainingData d;
+  d.source = library_->source;
+  d.train = r.train_cadences_spm ? *r.train_cadences_spm : default_train_;
+  if (r.training_set == TrainingSet::kUploads) {
+    std::set<double> classes;
+    int steady_swings = 0;
+    for (const TrialEntry& e : Trials()) {
+      if (e.source != "upload") continue;
+      d.uploads.push_back(e.trial);
+      d.trials.push_back(e.trial.get());
+      d.set_key += e.trial->trial.id + ",";
+      const double c = TrialCadenceClass(*e.trial);
+      if (e.trial->trial.condition == Condition::kSteady && !e.trial->swings.empty() && std::isfinite(c)) {
+        classes.insert(c);
+        steady_swings += static_cast<int>(e.trial->swings.size());
+      }
+    }
+    const std::string need = "Eq. (16) needs at least " + std::to_string(kMinUploadTrainingSwings) +
+                             " steady swings from walks at two or more cadences";
+    if (d.uploads.empty())
+      throw InputError("training_set", "no uploaded trial to fit the maps on (" + need + "); upload recordings first",
+                       "unusable");
+    if (steady_swings < kMinUploadTrainingSwings || classes.size() < 2)
+      throw InputError("training_set",
+                       "the uploads have " + std::to_string(steady_swings) + " steady swing" +
+                           (steady_swings == 1 ? "" : "s") + " at " + std::to_string(classes.size()) + " cadence" +
+                           (classes.size() == 1 ? "" : "s") + "; " + need,
+                       "unusable");
+    if (!r.train_cadences_spm) d.train = DefaultTrainCadences(classes);
+    d.source = "uploaded trials (" + std::to_string(d.uploads.size()) + ")";
+  } else {
+    for (const auto& t : library_->trials) d.trials.push_back(&t);
+  }
+  return d;
+}
+
 std::shared_ptr<const FittedMaps> Simulator::Maps(const SimulateRequest& r, double* fit_s) {
   if (fit_s) *fit_s = 0;
   if (r.controller != ControllerKind::kAdaptive && r.controller != ControllerKind::kFixed) return nullptr;
@@ -360,41 +397,11 @@ std::shared_ptr<const FittedMaps> Simulator::Maps(const SimulateRequest& r, doub
   } catch (const InputError& e) {
     throw AsProsthesisError(e);
   }
-  // The training trials: the library's, or every upload (held here while they are fitted on).
-  std::vector<std::shared_ptr<const ProcessedTrial>> uploads;
-  std::vector<const ProcessedTrial*> trials;
-  std::string source = library_->source, set_key;
-  std::vector<double> train = r.train_cadences_spm ? *r.train_cadences_spm : default_train_;
-  if (r.training_set == TrainingSet::kUploads) {
-    std::set<double> classes;
-    int steady_swings = 0;
-    for (const TrialEntry& e : Trials()) {
-      if (e.source != "upload") continue;
-      uploads.push_back(e.trial);
-      trials.push_back(e.trial.get());
-      set_key += e.trial->trial.id + ",";
-      const double c = TrialCadenceClass(*e.trial);
-      if (e.trial->trial.condition == Condition::kSteady && !e.trial->swings.empty() && std::isfinite(c)) {
-        classes.insert(c);
-        steady_swings += static_cast<int>(e.trial->swings.size());
-      }
-    }
-    const std::string need = "Eq. (16) needs at least " + std::to_string(kMinUploadTrainingSwings) +
-                             " steady swings from walks at two or more cadences";
-    if (uploads.empty())
-      throw InputError("training_set", "no uploaded trial to fit the maps on (" + need + "); upload recordings first",
-                       "unusable");
-    if (steady_swings < kMinUploadTrainingSwings || classes.size() < 2)
-      throw InputError("training_set",
-                       "the uploads have " + std::to_string(steady_swings) + " steady swing" +
-                           (steady_swings == 1 ? "" : "s") + " at " + std::to_string(classes.size()) + " cadence" +
-                           (classes.size() == 1 ? "" : "s") + "; " + need,
-                       "unusable");
-    if (!r.train_cadences_spm) train = DefaultTrainCadences(classes);
-    source = "uploaded trials (" + std::to_string(uploads.size()) + ")";
-  } else {
-    for (const auto& t : library_->trials) trials.push_back(&t);
-  }
+  // The training trials: the library's, or every upload (held in d while they are fitted on).
+  const TrainingData d = Training(r);
+  const std::vector<const ProcessedTrial*>& trials = d.trials;
+  const std::vector<double>& train = d.train;
+  const std::string &source = d.source, &set_key = d.set_key;
   // Keyed by what the fit depends on: the equivalent pendulum length, the training classes and
   // the training trials.
   const std::string lkey = PendulumKey(EquivalentPendulumLength(p));
@@ -484,13 +491,14 @@ std::shared_ptr<const InertialMotion> Simulator::SwingMotion(const ProcessedTria
 
 std::shared_ptr<const RivalFits> Simulator::Rivals(const SimulateRequest& r) {
   if (!NeedsRivalFits(r.controller)) return nullptr;
-  const std::vector<double> train = r.train_cadences_spm ? *r.train_cadences_spm : default_train_;
+  const TrainingData d = Training(r);
   std::string key = std::string(ToString(r.prepare.stance)) + "|";
-  for (double c : train) key += Exact(c) + ",";
+  for (double c : d.train) key += Exact(c) + ",";
+  if (r.training_set == TrainingSet::kUploads) key += "|uploads:" + d.set_key;
   return rival_fits_.Get(key, [&] {
     PrepareOptions po;
     po.stance = r.prepare.stance;
-    return FitRivalControllers(*library_, train, po);
+    return FitRivalControllers(d.trials, d.source, d.train, po);
   });
 }
 

@@ -182,8 +182,8 @@ class Simulator {
   // fit (Eq. (16) needs at least kMinUploadTrainingSwings steady swings at two or more cadences).
   static constexpr int kMinUploadTrainingSwings = 5;
   std::shared_ptr<const FittedMaps> Maps(const SimulateRequest& r, double* fit_s = nullptr);
-  // The rival controllers fitted on the library (FitRivalControllers; cached by training classes
-  // and stance model); null for controllers that need none.
+  // The rival controllers fitted on the training set, as the maps are (FitRivalControllers; cached
+  // by training classes, training set and stance model); null for controllers that need none.
   std::shared_ptr<const RivalFits> Rivals(const SimulateRequest& r);
   // The swing prepared for the physics: its geometry (cached by trial, swing and stance), the
   // prosthesis resolved for the subject, the inertial motion (cached by trial, swing and the
@@ -205,6 +205,16 @@ class Simulator {
   const SimulatorOptions& options() const { return opt_; }
 
  private:
+  // What a fit is made on: the library's trials, or every upload (held in `uploads` while they are
+  // fitted on), the training classes and a key naming the set.
+  struct TrainingData {
+    std::vector<std::shared_ptr<const ProcessedTrial>> uploads;
+    std::vector<const ProcessedTrial*> trials;
+    std::string source, set_key;
+    std::vector<double> train;
+  };
+  // Throws InputError code "unusable" naming "training_set" when the uploads cannot support a fit.
+  TrainingData Training(const SimulateRequest& r) const;
   ControllerSpec Controller(const SimulateRequest& r, const ProcessedTrial& t, const FittedMaps* maps,
                             const RivalFits* rivals) const;
   // The inertial motion of a swing for the equivalent pendulum length of key lkey (cached): at

@@ -105,7 +105,9 @@ TEST(WebServer, SimulateReturnsRunSummaryAndSeries) {
   // Kept in a variable: a range-for over a temporary's member reads freed memory (ASan found it).
   const json params = Json(c->Get("/api/parameters"));
   for (const auto& q : params["parameters"]) {
-    if (q["name"] == "controller") EXPECT_EQ(j["request"]["controller"], q["default"]);
+    if (q["name"] == "controller") {
+      EXPECT_EQ(j["request"]["controller"], q["default"]);
+    }
   }
   // The summary keys the parameters list.
   for (const auto& k : params["summary_keys"]) EXPECT_TRUE(j["summary"].contains(k)) << k;

@@ -102,6 +102,17 @@ TEST(WebTrainingSetReal, TheMapFittedOnTheUploadsDrivesTheRunOnceTheyHaveEnoughS
   const uint64_t fits = Json(c->Get("/api/health"))["fits"]["computed"];
   ASSERT_EQ(sim({{"trial", "2014001_C4_05"}, {"training_set", "uploads"}})->status, 200);
   EXPECT_EQ(Json(c->Get("/api/health"))["fits"]["computed"], fits);
+  // The rival controllers are fitted on the same set as the maps (they took the library's before).
+  for (const char* controller : {"impedance", "clme", "phase"}) {
+    auto ro = sim({{"trial", "2014001_C4_05"}, {"controller", controller}, {"training_set", "uploads"}});
+    auto rl = sim({{"trial", "2014001_C4_05"}, {"controller", controller}});
+    ASSERT_TRUE(ro && rl);
+    ASSERT_EQ(ro->status, 200) << controller << ": " << ro->body;
+    ASSERT_EQ(rl->status, 200) << controller << ": " << rl->body;
+    const std::string so = Json(ro)["controller_source"], sl = Json(rl)["controller_source"];
+    EXPECT_NE(so.find("of uploaded trials"), std::string::npos) << controller << ": " << so;
+    EXPECT_EQ(sl.find("uploaded"), std::string::npos) << controller << ": " << sl;
+  }
   // Not a training set.
   EXPECT_API_ERROR(sim({{"training_set", "mine"}}), 400, "out_of_range", "training_set");
 }
