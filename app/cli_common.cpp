@@ -50,6 +50,7 @@ void ParamOptions::Add(CLI::App* cmd, const std::vector<const ParamSpec*>& specs
     if (!s->symbol.empty()) help = s->symbol + ", " + help;
     if (s->type == ParamType::kFlag) {
       g.flag = true;
+      if (s->cli_flag_value == false) help = "turns off what is on by default: " + help;
       cmd->add_flag_callback(
           s->cli, [given = given_, name = s->name] { (*given)[name].set = true; }, help);
       continue;

@@ -92,7 +92,10 @@ std::string ParamSpec::AllowedText() const {
       }
       return WithUnit(r, unit);
     }
-    case ParamType::kChoice: return "one of: " + Join(choices);
+    case ParamType::kChoice:
+      // The choices that come from the data (subjects) are unknown until the data are read.
+      return choices.empty() ? "one of the values in the loaded data (`kneesim trials` lists them)"
+                             : "one of: " + Join(choices);
     case ParamType::kText: return "a string";
     case ParamType::kFlag: return "true or false";
     case ParamType::kRecordList: {

@@ -29,6 +29,16 @@ TEST(CliTrials, HelpDescribesEveryCommandAndOptionWithUnits) {
   for (const char* s : {"--trial", "--csv", "rad/s^2"}) EXPECT_NE(r.out.find(s), std::string::npos) << s;
   r = RunKneesim("");
   EXPECT_NE(r.exit_code, 0);  // a sub-command is required
+  // The simulate options come from the parameter table: a choice taken from the data (the
+  // subjects, unknown before the data are read) says where to find them, never an empty "one of:",
+  // and a flag that turns a default off says so.
+  r = RunKneesim("simulate --help");
+  EXPECT_EQ(r.exit_code, 0);
+  EXPECT_EQ(r.out.find("one of: ;"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("one of the values in the loaded data (`kneesim trials` lists them)"), std::string::npos);
+  EXPECT_NE(r.out.find("--no-lock                   turns off what is on by default: the knee locks"),
+            std::string::npos)
+      << r.out;
 }
 
 TEST(CliTrials, BuiltinLibraryAsJson) {
