@@ -89,8 +89,21 @@ void AddSimulateCommand(CLI::App& app, int& exit_code) {
     const SimulateRequest req = sim.Parse(o->params.Body(sim.Params()->Specs()));
     SimulateResult r;
     std::vector<SimulationOutcome> outs;
-    if (o->params.Given("swing")) outs.push_back(sim.Run(req));
-    else outs = sim.RunEverySwing(req);
+    try {
+      if (o->params.Given("swing")) outs.push_back(sim.Run(req));
+      else outs = sim.RunEverySwing(req);
+    } catch (const InputError& e) {
+      // Too few walks in the lab's own files to fit the maps on: say what else can drive the knee.
+      if (e.code() != "unusable" || o->data.data.empty() || !o->map.empty() ||
+          (e.field() != "adaptive_map" && e.field() != "fixed_map" && e.field() != "train_cadences_spm"))
+        throw;
+      throw InputError(e.field(),
+                       e.message() +
+                           "; fit the maps on more walks (or on the built-in data: `kneesim analyze --save-map "
+                           "maps.json`) and pass them with --map maps.json, or choose a controller that needs no "
+                           "map (--controller timed, echo or replay)",
+                       e.code());
+    }
     r.trial = outs.front().trial.get();
     for (const auto& out : outs) r.runs.push_back(out.run);
     if (req.controller == ControllerKind::kAdaptive || req.controller == ControllerKind::kFixed)

@@ -52,6 +52,23 @@ TEST(CliSimulate, BadInputIsAClearError) {
   EXPECT_NE(r.err.find("nope"), std::string::npos) << r.err;
 }
 
+// One lab recording alone cannot fit Eq. (16): the error says so and names what else drives the
+// knee; following it (maps fitted on the built-in data, passed with --map) runs the swings.
+TEST(CliSimulate, OneRecordingTooFewForTheMapsSaysWhatElseWorks) {
+  const std::string file = std::string(KNEESIM_C3D_SAMPLES_DIR) + "/c3d.org/sample09/PlugInC3D.c3d";
+  if (!std::filesystem::exists(file)) GTEST_SKIP() << "C3D samples not found at " << KNEESIM_C3D_SAMPLES_DIR;
+  auto r = RunKneesim("simulate --data " + file);
+  EXPECT_EQ(r.exit_code, 2);
+  for (const char* s : {"adaptive_map", "needs at least 5", "--save-map", "--map", "--controller timed"})
+    EXPECT_NE(r.err.find(s), std::string::npos) << s << " in: " << r.err;
+  const std::string maps = testing::TempPath("maps.json");
+  ASSERT_EQ(RunKneesim("analyze --save-map " + maps).exit_code, 0);
+  r = RunKneesim("simulate --data " + file + " --map " + maps + " --json -");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(json::parse(r.out)["runs"].size(), 2u);  // the file's two right swings
+  std::filesystem::remove(maps);
+}
+
 TEST(CliReproduce, EveryConditionAndController) {
   const std::string js = testing::TempPath("repro.json"), dir = testing::TempPath("repro");
   const auto r = RunKneesim("reproduce --json " + js + " --out " + dir);
