@@ -57,7 +57,7 @@ if(KNEESIM_WEB_TEST_SOURCES)
   add_executable(web_tests ${KNEESIM_WEB_TEST_SOURCES})
   target_link_libraries(web_tests PRIVATE kneesim_web GTest::gtest GTest::gtest_main)
   target_compile_definitions(web_tests PRIVATE KNEESIM_GAIT_DIR="${KNEESIM_GAIT_DIR}"
-    KNEESIM_ASSETS_DIR="${PROJECT_SOURCE_DIR}/assets" KNEESIM_EXE="$<TARGET_FILE:kneesim>")
+    KNEESIM_C3D_SAMPLES_DIR="${KNEESIM_C3D_SAMPLES_DIR}" KNEESIM_ASSETS_DIR="${PROJECT_SOURCE_DIR}/assets" KNEESIM_EXE="$<TARGET_FILE:kneesim>")
   add_dependencies(web_tests kneesim)  # test_export_controller.cpp runs `kneesim export-controller`
   kneesim_discover_tests(web_tests 900)
 endif()

@@ -857,15 +857,30 @@ struct Server::Impl {
     };
     std::string name;
     bool whole = false;
+    // The other fields (multipart) or query parameters: the upload's options, checked by the
+    // service. A field's text is kept up to kMaxField bytes (an option is a word).
+    constexpr size_t kMaxField = 256;
+    std::map<std::string, std::string> fields;
+    std::string too_long;  // a field over kMaxField
     if (req.is_multipart_form_data()) {
       bool in_file = false, found = false;
+      std::string* field = nullptr;
+      std::string field_name;
       whole = read(
           [&](const httplib::MultipartFormData& f) {
             in_file = !found && f.name == "file";
             if (in_file) found = true, name = f.filename;
+            field = in_file || f.name == "file" ? nullptr : &fields[f.name];
+            field_name = f.name;
             return true;
           },
-          [&](const char* d, size_t n) { return !in_file || sink(d, n); });
+          [&](const char* d, size_t n) {
+            if (field) {
+              if (field->size() + n > kMaxField) too_long = field_name;
+              else field->append(d, n);
+            }
+            return !in_file || sink(d, n);
+          });
       read_all = whole;
       if (whole && !found) throw ApiError(400, "missing_field", "file", "multipart upload without a 'file' field");
     } else {
@@ -873,6 +888,8 @@ struct Server::Impl {
         throw ApiError(400, "missing_field", "filename",
                        "send the recording as multipart field 'file', or as the body with ?filename=NAME.ext");
       name = req.get_param_value("filename");
+      for (const auto& [key, value] : req.params)
+        if (key != "filename") fields[key] = value;
       whole = read([&](const char* d, size_t n) { return sink(d, n); });
     }
     out.close();
@@ -882,7 +899,10 @@ struct Server::Impl {
       throw ApiError(400, "incomplete_body", "file",
                      "the upload did not arrive whole (the connection ended, or sent too slowly)");
     }
-    const json added = service.AddDataset(name, part.string());
+    if (!too_long.empty())
+      throw ApiError(400, "invalid_value", too_long,
+                     "upload field '" + too_long + "' is over " + std::to_string(kMaxField) + " bytes");
+    const json added = service.AddDataset(name, part.string(), fields);
     SendJson(res, Dump(added), added.value("existing", false) ? 200 : 201);
   }
 

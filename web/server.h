@@ -4,7 +4,8 @@
 //
 // Routes (JSON unless stated; errors {"error": {"code", "message", "field"}} with 4xx/5xx):
 //   GET  /api/health, /api/parameters, /api/trials, /api/trials/{id}
-//   POST /api/simulate, /api/sweep, /api/datasets (multipart field "file", or a raw body with ?filename=)
+//   POST /api/simulate, /api/sweep, /api/datasets (multipart field "file", or a raw body with ?filename=;
+//        the event options, "calibrate_events", as further fields or query parameters: Service::AddDataset)
 //   GET  /api/runs/{id}, /api/runs/{id}/series.csv, /api/runs/{id}/frame.png?t=&width=&height=,
 //        /api/runs/{id}/frame.jpg?..., /api/runs/{id}/stream.mjpeg?fps=&speed=&t0=&width=&height=&max_frames=
 //   POST /api/jobs (batch spec, 202), GET /api/jobs, GET /api/jobs/{id}, /api/jobs/{id}/results.csv|.json,

@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -480,7 +481,30 @@ std::string ReadWhole(const fs::path& p) {
 
 }  // namespace
 
-json Service::AddDataset(const std::string& filename, const std::string& upload_path) {
+PipelineOptions Service::UploadPipeline(const std::string& stored) const {
+  PipelineOptions p = opt_.pipeline;
+  if (stored.empty()) return p;
+  const json o = json::parse(stored, nullptr, false);
+  if (o.is_object() && o.contains("calibrate_events") && o["calibrate_events"].is_boolean())
+    p.calibrate_events = o["calibrate_events"].get<bool>();
+  return p;
+}
+
+json Service::AddDataset(const std::string& filename, const std::string& upload_path,
+                         const std::map<std::string, std::string>& fields) {
+  // The event options of the pipeline, from the upload's text fields.
+  std::optional<bool> calibrate;
+  for (const auto& [key, value] : fields) {
+    if (key != "calibrate_events")
+      throw ApiError(400, "unknown_field", key,
+                     "unknown field '" + key + "' (allowed besides the file: calibrate_events)");
+    if (value == "true" || value == "1") calibrate = true;
+    else if (value == "false" || value == "0") calibrate = false;
+    else throw ApiError(400, "invalid_value", key, "'" + value + "' is not a boolean (allowed: true, false, 1, 0)");
+  }
+  PipelineOptions pipeline = opt_.pipeline;
+  if (calibrate) pipeline.calibrate_events = *calibrate;
+  const json options = {{"calibrate_events", pipeline.calibrate_events}};
   const std::string name = SafeFileName(filename);
   const std::string lower_ext = LowerExt(name);
   if (name.empty() || fs::path(name).stem().string().empty())
@@ -494,14 +518,22 @@ json Service::AddDataset(const std::string& filename, const std::string& upload_
   const std::string sha = Sha256OfFile(upload_path);
   std::lock_guard<std::mutex> lock(uploads_mu_);
   // The same bytes again: what they became the first time.
-  std::string known;
+  std::string known, known_options;
   if (store_) {
-    if (auto d = store_->FindBySha(sha)) known = d->trial_id.empty() ? "\x01" + d->name : d->trial_id;
+    if (auto d = store_->FindBySha(sha))
+      known = d->trial_id.empty() ? "\x01" + d->name : d->trial_id, known_options = d->options;
   } else if (auto it = seen_.find(sha); it != seen_.end()) {
-    known = it->second;
+    known = it->second, known_options = seen_options_[sha];
   }
   if (!known.empty()) {
     fs::remove(upload_path, ec);
+    // A recording is processed once: the same bytes with other event options given are refused.
+    const bool had = UploadPipeline(known_options).calibrate_events;
+    if (known[0] != '\x01' && calibrate && *calibrate != had)
+      throw ApiError(409, "conflict", "calibrate_events",
+                     "'" + name + "': the same bytes were uploaded before as trial '" + known +
+                         "' with calibrate_events " + (had ? "true" : "false") +
+                         "; a recording is processed once, with the options of its first upload");
     if (known[0] == '\x01')
       return {{"force_plates", known.substr(1)},
               {"for", TrcOfForcePlates(known.substr(1))},
@@ -509,7 +541,11 @@ json Service::AddDataset(const std::string& filename, const std::string& upload_
               {"existing", true},
               {"stored", store_ != nullptr}};
     json t = TrialJson(known);
-    return {{"trial", t}, {"sha256", sha}, {"existing", true}, {"stored", store_ != nullptr}};
+    return {{"trial", t},
+            {"sha256", sha},
+            {"existing", true},
+            {"stored", store_ != nullptr},
+            {"options", {{"calibrate_events", had}}}};
   }
   if (uploads_.load() >= opt_.max_uploads)
     throw ApiError(409, "too_many_uploads", "file",
@@ -541,9 +577,10 @@ json Service::AddDataset(const std::string& filename, const std::string& upload_
       with_plates = true;
     }
   }
-  const auto stored = ProcessUpload(name, path.string());
-  if (store_) store_->PutDataset(sha, name, stored->trial.id, path.string());
+  const auto stored = ProcessUpload(name, path.string(), pipeline);
+  if (store_) store_->PutDataset(sha, name, stored->trial.id, path.string(), options.dump());
   seen_[sha] = stored->trial.id;
+  seen_options_[sha] = options.dump();
   json out = kneesim::TrialJson(*stored);
   out["source"] = "upload";
   {
@@ -554,14 +591,15 @@ json Service::AddDataset(const std::string& filename, const std::string& upload_
           {"sha256", sha},
           {"existing", false},
           {"stored", store_ != nullptr},
-          {"force_plates", with_plates ? json(grf_name) : json(nullptr)}};
+          {"force_plates", with_plates ? json(grf_name) : json(nullptr)},
+          {"options", options}};
 }
 
 std::shared_ptr<const ProcessedTrial> Service::ProcessUpload(const std::string& name, const std::string& path,
-                                                             const std::string& id) {
+                                                             const PipelineOptions& pipeline, const std::string& id) {
   ProcessedTrial t;
   try {
-    t = ProcessFile(path, opt_.pipeline);
+    t = ProcessFile(path, pipeline);
   } catch (const InputError& e) {
     std::string msg = e.what();
     for (size_t p; (p = msg.find(path)) != std::string::npos;) msg.replace(p, path.size(), name);
@@ -587,7 +625,7 @@ void Service::RestoreUploads() {
       if (LowerExt(d.name) == ".trc")
         if (auto g = store_->FindByName(path.stem().string() + "_grf.mot"))
           store_->WriteDataset(g->id, (dir.path / g->name).string());
-      ProcessUpload(d.name, path.string(), d.trial_id);
+      ProcessUpload(d.name, path.string(), UploadPipeline(d.options), d.trial_id);
       seen_[d.sha256] = d.trial_id;
     } catch (const std::exception& e) {
       load_errors_.push_back({d.name, std::string("stored upload not restored: ") + e.what()});

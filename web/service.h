@@ -86,7 +86,13 @@ class Service {
   // true, nothing processed. A TRC's force plates (NAME_grf.mot) are kept, not processed
   // ({"force_plates": NAME_grf.mot, "for": NAME.trc}), and read with NAME.trc when it comes.
   // With a database (db_path) the bytes are stored in it and processed again at the next start.
-  nlohmann::json AddDataset(const std::string& filename, const std::string& path);
+  // `fields`: the upload's other form fields (or query parameters), the event options of the
+  // pipeline: "calibrate_events" ("true" or "false"; absent: the server's own, `serve
+  // --calibrate-events`), whose warnings come back in "trial"."warnings" as the CLI prints them.
+  // The options used are returned as "options" and kept with the bytes; the same bytes again with
+  // another value given are a 409 naming the field. Any other field is a 400 "unknown_field".
+  nlohmann::json AddDataset(const std::string& filename, const std::string& path,
+                            const std::map<std::string, std::string>& fields = {});
   // Named scenarios (parameter sets) in the database: {"scenarios": [...]}; SaveScenario takes
   // {"name", "parameters": {dotted name: value}}, checks the parameters against the table
   // (ApiError naming "parameters.NAME") and stores them. ApiError 404 without a database.
@@ -117,7 +123,10 @@ class Service {
   // Processes an uploaded file (ApiError "invalid_file" naming the upload, not the server path)
   // and adds it to the trials as `id` (empty: the file's stem).
   std::shared_ptr<const ProcessedTrial> ProcessUpload(const std::string& name, const std::string& path,
-                                                      const std::string& id = "");
+                                                      const PipelineOptions& pipeline, const std::string& id = "");
+  // The pipeline options of an upload: the server's, with the options of `stored` (a dataset's
+  // options JSON; "" = none) applied.
+  PipelineOptions UploadPipeline(const std::string& stored) const;
   void RestoreUploads();
 
   ServiceOptions opt_;
@@ -126,10 +135,11 @@ class Service {
   mutable std::string trials_json_;  // cache of TrialsJsonText, empty when stale
   mutable std::mutex trials_json_mu_;
   std::atomic<size_t> uploads_{0};
-  std::unique_ptr<UserStore> store_;            // uploads and scenarios when db_path is set
-  std::mutex uploads_mu_;                       // one upload decided at a time (hash, store)
-  std::map<std::string, std::string> seen_;     // sha256 -> trial id (or the force-plate file's name)
-  std::map<std::string, std::string> grf_mem_;  // without a database: NAME_grf.mot -> its bytes
+  std::unique_ptr<UserStore> store_;                 // uploads and scenarios when db_path is set
+  std::mutex uploads_mu_;                            // one upload decided at a time (hash, store)
+  std::map<std::string, std::string> seen_;          // sha256 -> trial id (or the force-plate file's name)
+  std::map<std::string, std::string> seen_options_;  // without a database: sha256 -> the options JSON it had
+  std::map<std::string, std::string> grf_mem_;       // without a database: NAME_grf.mot -> its bytes
   RecordStore<Run> runs_;
 };
 

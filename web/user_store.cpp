@@ -23,9 +23,11 @@ constexpr size_t kBlock = 1 << 16;  // bytes per read and blob write
 using sqlite::NowUnix;
 using sqlite::Stmt;
 
-const char* const kDatasetColumns = "id, sha256, name, trial_id, bytes, created_s";
+const char* const kDatasetColumns = "id, sha256, name, trial_id, bytes, created_s, options";
 
-StoredDataset DatasetRow(const Stmt& s) { return {s.Int(0), s.Text(1), s.Text(2), s.Text(3), s.Int(4), s.Real(5)}; }
+StoredDataset DatasetRow(const Stmt& s) {
+  return {s.Int(0), s.Text(1), s.Text(2), s.Text(3), s.Int(4), s.Real(5), s.Text(6)};
+}
 
 }  // namespace
 
@@ -60,7 +62,15 @@ UserStore::UserStore(const std::string& path) : path_(path) {
   try {
     Exec(
         "CREATE TABLE IF NOT EXISTS datasets (id INTEGER PRIMARY KEY AUTOINCREMENT, sha256 TEXT NOT NULL UNIQUE, "
-        "name TEXT NOT NULL, trial_id TEXT NOT NULL, bytes INTEGER NOT NULL, created_s REAL NOT NULL, data BLOB NOT NULL)");
+        "name TEXT NOT NULL, trial_id TEXT NOT NULL, bytes INTEGER NOT NULL, created_s REAL NOT NULL, data BLOB NOT NULL, "
+        "options TEXT NOT NULL DEFAULT '')");
+    // A database from before uploads had options gets the column (its rows: '').
+    bool has_options = false;
+    {
+      Stmt info(db_, "PRAGMA table_info(datasets)");
+      while (info.Step()) has_options = has_options || info.Text(1) == "options";
+    }
+    if (!has_options) Exec("ALTER TABLE datasets ADD COLUMN options TEXT NOT NULL DEFAULT ''");
     Exec(
         "CREATE TABLE IF NOT EXISTS scenarios (name TEXT PRIMARY KEY, parameters TEXT NOT NULL, updated_s REAL NOT NULL)");
   } catch (const std::exception& e) {
@@ -94,7 +104,7 @@ std::optional<StoredDataset> UserStore::FindByName(const std::string& name) cons
 }
 
 int64_t UserStore::PutDataset(const std::string& sha, const std::string& name, const std::string& trial_id,
-                              const std::string& path) {
+                              const std::string& path, const std::string& options) {
   std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in) throw std::runtime_error("cannot read " + path + " to store it");
   const int64_t size = static_cast<int64_t>(in.tellg());
@@ -102,8 +112,16 @@ int64_t UserStore::PutDataset(const std::string& sha, const std::string& name, c
   std::lock_guard<std::mutex> lock(mu_);
   Exec("BEGIN IMMEDIATE");
   try {
-    Stmt ins(db_, "INSERT INTO datasets (sha256, name, trial_id, bytes, created_s, data) VALUES (?, ?, ?, ?, ?, ?)");
-    ins.Bind(1, sha).Bind(2, name).Bind(3, trial_id).Bind(4, size).Bind(5, NowUnix()).BindZeroBlob(6, size);
+    Stmt ins(
+        db_,
+        "INSERT INTO datasets (sha256, name, trial_id, bytes, created_s, data, options) VALUES (?, ?, ?, ?, ?, ?, ?)");
+    ins.Bind(1, sha)
+        .Bind(2, name)
+        .Bind(3, trial_id)
+        .Bind(4, size)
+        .Bind(5, NowUnix())
+        .BindZeroBlob(6, size)
+        .Bind(7, options);
     ins.Step();
     const int64_t id = sqlite3_last_insert_rowid(db_);
     sqlite3_blob* blob = nullptr;

@@ -28,6 +28,9 @@ struct StoredDataset {
   std::string trial_id;  // the trial it became ("" for a TRC's force plates, NAME_grf.mot)
   int64_t bytes = 0;
   double created_unix_s = 0;
+  // How it was processed: the upload's event options as JSON ({"calibrate_events": true}), ""
+  // for a row stored before uploads had options (processed with the server's own).
+  std::string options;
 };
 
 class UserStore {
@@ -44,9 +47,9 @@ class UserStore {
   // The newest stored dataset uploaded under this file name (case-sensitive), if any.
   std::optional<StoredDataset> FindByName(const std::string& name) const;
   // Stores a file's bytes (read from `path` in blocks into an incremental blob, never whole in
-  // memory); returns its id. The hash must be new (FindBySha first).
+  // memory); returns its id. The hash must be new (FindBySha first). `options`: as in StoredDataset.
   int64_t PutDataset(const std::string& sha256, const std::string& name, const std::string& trial_id,
-                     const std::string& path);
+                     const std::string& path, const std::string& options = "");
   // Writes a stored dataset's bytes to `path`.
   void WriteDataset(int64_t id, const std::string& path) const;
   // Every stored dataset, in upload order.

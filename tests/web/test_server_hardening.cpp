@@ -606,8 +606,11 @@ TEST(ServerHardening, UploadsAreStreamedIntoTheDatabaseFolderAndCleanedUp) {
   auto r = c->Post("/api/datasets?filename=big.trc", body, "application/octet-stream");
   EXPECT_API_ERROR(r, 400, "invalid_file", "file");
   EXPECT_EQ(Json(r)["error"]["message"].get<std::string>().find(dir.string()), std::string::npos) << r->body;
-  httplib::MultipartFormDataItems items = {{"note", "x", "", "text/plain"}, {"file", "nope", "x.csv", "text/csv"}};
+  httplib::MultipartFormDataItems items = {{"file", "nope", "x.csv", "text/csv"}};
   EXPECT_API_ERROR(c->Post("/api/datasets", items), 400, "invalid_file", "file");
+  // A field other than the file and the upload options is refused, after the whole body was read.
+  httplib::MultipartFormDataItems noted = {{"note", "x", "", "text/plain"}, {"file", "nope", "x.csv", "text/csv"}};
+  EXPECT_API_ERROR(c->Post("/api/datasets", noted), 400, "unknown_field", "note");
   EXPECT_TRUE(fs::is_empty(dir)) << "temporary files left in " << dir;
 }
 

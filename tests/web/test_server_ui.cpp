@@ -1,8 +1,10 @@
 // What the browser UI relies on beyond the simulation: the equivalent pendulum length of the
 // resolved prosthesis, gzip (not brotli) responses, scenarios and uploads kept in the --db
 // database across a restart, and the same upload recognised by its content.
+#include "web/user_store.h"
 #include "web_fixture.h"
 
+#include <sqlite3.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -159,6 +161,105 @@ TEST(WebServerUiReal, UploadsSurviveARestartAndRepeatsAreRecognised) {
   ASSERT_EQ(r->status, 200) << r->body;
   EXPECT_EQ(Json(r)["sha256"], sha);
   EXPECT_TRUE(Json(r)["existing"].get<bool>());
+}
+
+// The upload's event options: "calibrate_events" as a form field (or a query parameter) runs the
+// pipeline's plate calibration (CalibrateKinematicEvents) on the upload, and its warnings come
+// back in the trial as `--calibrate-events` prints them; without it there are none. The options
+// are kept with the bytes (a restart processes them the same way), the same bytes with another
+// value are refused, and an unknown field or a value that is no boolean is a 400 naming it.
+TEST(WebServerUploadReal, CalibrateEventsFieldReportsTheCalibrationWarnings) {
+  const std::string f = std::string(KNEESIM_C3D_SAMPLES_DIR) + "/c3d.org/sample09/PlugInC3D.c3d";
+  if (!fs::exists(f)) GTEST_SKIP() << f << " not found; skipping";
+  const std::string bytes = FileBytes(f);
+  // The calibration's warnings in a trial (the pipeline's wording, core/gait/pipeline.cpp).
+  auto shifts_of = [](const json& trial) {
+    int n = 0;
+    for (const auto& w : trial["warnings"])
+      n += w.get<std::string>().find("off the plates shifted by") != std::string::npos;
+    return n;
+  };
+  auto shifts = [&](const json& r) { return shifts_of(r["trial"]); };
+  TempDb db("calibrate");
+  {
+    TestServer s(WithDb(db.path));
+    auto c = s.Client();
+    // Plain upload: no calibration, no shift warning.
+    httplib::MultipartFormDataItems plain = {{"file", bytes, "PlugInC3D.c3d", "application/octet-stream"}};
+    auto a = c->Post("/api/datasets", plain);
+    ASSERT_EQ(a->status, 201) << a->body;
+    EXPECT_EQ(shifts(Json(a)), 0) << a->body;
+    EXPECT_FALSE(Json(a)["options"]["calibrate_events"].get<bool>());
+    // The same recording under another name and one byte more (another hash), calibrated: the four
+    // warnings of EventsSamplesReal.PipelineCalibratesWhenAsked (each foot, each event type).
+    httplib::MultipartFormDataItems cal = {
+        {"file", bytes + std::string(1, '\0'), "PlugInCal.c3d", "application/octet-stream"},
+        {"calibrate_events", "true", "", ""}};
+    auto b = c->Post("/api/datasets", cal);
+    ASSERT_EQ(b->status, 201) << b->body;
+    EXPECT_EQ(shifts(Json(b)), 4) << b->body;
+    EXPECT_TRUE(Json(b)["options"]["calibrate_events"].get<bool>());
+    // As a query parameter beside ?filename= (a raw body; two bytes more for another hash).
+    auto q = c->Post("/api/datasets?filename=PlugInRaw.c3d&calibrate_events=true", bytes + std::string(2, '\0'),
+                     "application/octet-stream");
+    ASSERT_EQ(q->status, 201) << q->body;
+    EXPECT_EQ(shifts(Json(q)), 4) << q->body;
+    // The first bytes again, now asking for calibration: processed once, so refused.
+    httplib::MultipartFormDataItems again = {{"file", bytes, "PlugInC3D.c3d", "application/octet-stream"},
+                                             {"calibrate_events", "1", "", ""}};
+    EXPECT_API_ERROR(c->Post("/api/datasets", again), 409, "conflict", "calibrate_events");
+    // Without the field the same bytes give what they became.
+    auto a2 = c->Post("/api/datasets", plain);
+    ASSERT_EQ(a2->status, 200) << a2->body;
+    EXPECT_EQ(Json(a2)["trial"]["id"], "PlugInC3D");
+    // Bad fields, multipart and as query parameters.
+    httplib::MultipartFormDataItems unknown = {{"file", bytes, "x.c3d", "application/octet-stream"},
+                                               {"calibrate", "true", "", ""}};
+    EXPECT_API_ERROR(c->Post("/api/datasets", unknown), 400, "unknown_field", "calibrate");
+    httplib::MultipartFormDataItems wrong = {{"file", bytes, "x.c3d", "application/octet-stream"},
+                                             {"calibrate_events", "yes", "", ""}};
+    EXPECT_API_ERROR(c->Post("/api/datasets", wrong), 400, "invalid_value", "calibrate_events");
+    EXPECT_API_ERROR(c->Post("/api/datasets?filename=x.c3d&smooth=1", bytes, "application/octet-stream"), 400,
+                     "unknown_field", "smooth");
+  }
+  // A restart processes each stored upload with its own options.
+  TestServer s(WithDb(db.path));
+  const json trials = Json(s.Client()->Get("/api/trials"))["trials"];
+  int plain_shifts = -1, cal_shifts = -1;
+  for (const auto& t : trials) {
+    if (t["id"] == "PlugInC3D") plain_shifts = shifts_of(t);
+    if (t["id"] == "PlugInCal") cal_shifts = shifts_of(t);
+  }
+  EXPECT_EQ(plain_shifts, 0);
+  EXPECT_EQ(cal_shifts, 4);
+}
+
+// A database made before uploads had options (no `options` column) is upgraded when opened: its
+// rows read with no options (processed with the server's), new rows keep theirs.
+TEST(WebServerUi, DatabaseFromBeforeUploadOptionsGetsTheColumn) {
+  TempDb db("old_schema");
+  {
+    sqlite3* h = nullptr;
+    ASSERT_EQ(sqlite3_open(db.path.c_str(), &h), SQLITE_OK);
+    const char* old_schema =
+        "CREATE TABLE datasets (id INTEGER PRIMARY KEY AUTOINCREMENT, sha256 TEXT NOT NULL UNIQUE, name TEXT NOT "
+        "NULL, trial_id TEXT NOT NULL, bytes INTEGER NOT NULL, created_s REAL NOT NULL, data BLOB NOT NULL);"
+        "INSERT INTO datasets (sha256, name, trial_id, bytes, created_s, data) VALUES ('aa', 'old_grf.mot', '', 1, 0, "
+        "x'00');";
+    ASSERT_EQ(sqlite3_exec(h, old_schema, nullptr, nullptr, nullptr), SQLITE_OK);
+    sqlite3_close(h);
+  }
+  web::UserStore store(db.path);
+  const auto old = store.FindBySha("aa");
+  ASSERT_TRUE(old);
+  EXPECT_EQ(old->name, "old_grf.mot");
+  EXPECT_EQ(old->options, "");
+  const fs::path f = fs::temp_directory_path() / ("kneesim_ui_" + std::to_string(::getpid()) + "_new.trc");
+  std::ofstream(f) << "x";
+  store.PutDataset("bb", "new.trc", "new", f.string(), R"({"calibrate_events":true})");
+  fs::remove(f);
+  EXPECT_EQ(store.FindBySha("bb")->options, R"({"calibrate_events":true})");
+  EXPECT_EQ(store.Datasets().size(), 2u);
 }
 
 }  // namespace
