@@ -258,8 +258,8 @@ ParamTable<SimulateRequest> MakeSimulateParams(const SimulateContext& ctx) {
     s.slider_max = 0.7;
     AddProsthesisNumber(
         t, std::move(s), kTableILength_m,
-        "the intact side's knee axis to sole (knee-ankle length + ankle height) when the trial measures "
-        "it, else Table I's 0.501 m scaled with stature",
+        "the prosthetic side's knee axis to sole as recorded (knee-ankle length + ankle height) when the "
+        "trial measures it, else the intact side's, else Table I's 0.501 m scaled with stature",
         &ProsthesisSettings::length_m);
   }
   {

@@ -457,7 +457,8 @@ std::shared_ptr<const SwingInputs> Simulator::Prepare(const ProcessedTrial& t, i
   });
   auto in = std::make_shared<SwingInputs>(*geometry);
   // 2. The prosthesis as resolved for this subject.
-  in->prosthesis = ResolveProsthesis(r.prepare.prosthesis, in->body, in->intact_knee_to_sole_m);
+  in->prosthesis = ResolveProsthesis(r.prepare.prosthesis, in->body, in->prosthetic_knee_to_sole_m,
+                                     in->intact_knee_to_sole_m);
   try {
     in->prosthesis.Validate();
   } catch (const InputError& e) {

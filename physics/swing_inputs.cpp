@@ -153,12 +153,15 @@ void ResolvedProsthesis::Validate() const {
 }
 
 ResolvedProsthesis ResolveProsthesis(const ProsthesisSettings& s, const SubjectBody& body,
-                                     double intact_knee_to_sole_m) {
+                                     double prosthetic_knee_to_sole_m, double intact_knee_to_sole_m) {
   ResolvedProsthesis r;
   const double h = body.height_m;
   if (!std::isnan(s.length_m)) {
     r.link3.length_m = s.length_m;
     r.length_source = "set";
+  } else if (std::isfinite(prosthetic_knee_to_sole_m)) {
+    r.link3.length_m = prosthetic_knee_to_sole_m;
+    r.length_source = "prosthetic side";
   } else if (std::isfinite(intact_knee_to_sole_m)) {
     r.link3.length_m = intact_knee_to_sole_m;
     r.length_source = "intact side";
@@ -421,12 +424,11 @@ std::vector<double> OutputTimes(const JointStates& js, const SwingWindow& w) {
   return out;
 }
 
-// Step 2, the body: the stance leg's knee-ankle length plus its ankle's lowest height, the intact
-// side's knee axis to sole (NaN without those markers or with fewer than 10 frames of them).
-double IntactKneeToSole(const ProcessedTrial& t) {
+// Step 2, the body: a leg's knee-ankle length plus its ankle's lowest height, that side's knee axis
+// to sole (NaN without those markers or with fewer than 10 frames of them).
+double KneeToSole(const ProcessedTrial& t, Side ss) {
   const SagittalTrial& f = t.filtered;
   const int n = t.states.NumFrames();
-  const Side ss = Other(f.prosthetic_side);
   if (!(HasPoint(f, n, ss, PointRole::kRightKnee) && HasPoint(f, n, ss, PointRole::kRightAnkle))) return kNaN;
   const auto& kn = f.P(RoleOf(ss, PointRole::kRightKnee));
   const auto& an = f.P(RoleOf(ss, PointRole::kRightAnkle));
@@ -488,8 +490,50 @@ void SetModelAngles(const ProcessedTrial& t, const SwingSpan& sp, StanceModel st
   in.model_q2 = QuinticHermite(sp.t0_s, dt, mq2.data(), mq2d.data(), mq2dd.data(), m);
 }
 
+// Step 4, the heel marker's height above the sole along the shank axis, measured on the trial's
+// own flat-foot frames of the prosthetic foot: frames where its heel and toe markers are both
+// within kFlatFootBand_m of their lowest heights and both slower than kFlatFootSpeed_m_s (the foot
+// at rest on the floor, between foot flat and heel rise). There, the heel marker's distance from
+// the knee marker along the knee-ankle axis (median over those frames) subtracted from that side's
+// knee axis to sole. The lowest height of the marker over the trial, which it was before, is
+// pressed down at heel strike (the heel pad loaded, up to 1 cm below its flat-foot height on
+// ../shared/gait) and is the fallback when no frame qualifies or that side's length is not measured.
+double HeelMarkerAboveSole(const ProcessedTrial& t, double knee_to_sole_m) {
+  constexpr double kFlatFootBand_m = 0.02;     // both markers this close to their lowest heights
+  constexpr double kFlatFootSpeed_m_s = 0.10;  // and both this slow (walking: 1-1.5 m/s)
+  const SagittalTrial& f = t.filtered;
+  const int n = t.states.NumFrames();
+  const Side ps = f.prosthetic_side;
+  if (!HasPoint(f, n, ps, PointRole::kRightHeel)) return kNaN;
+  const auto& heel = f.P(RoleOf(ps, PointRole::kRightHeel));
+  double lowest = kNaN;
+  for (const auto& p : heel)
+    if (p.allFinite() && !(p.y() >= lowest)) lowest = p.y();
+  if (!(std::isfinite(knee_to_sole_m) && HasPoint(f, n, ps, PointRole::kRightToe) && n >= 3)) return lowest;
+  const auto& toe = f.P(RoleOf(ps, PointRole::kRightToe));
+  const auto& knee = f.P(RoleOf(ps, PointRole::kRightKnee));
+  const auto& ankle = f.P(RoleOf(ps, PointRole::kRightAnkle));
+  double toe_lowest = kNaN;
+  for (const auto& p : toe)
+    if (p.allFinite() && !(p.y() >= toe_lowest)) toe_lowest = p.y();
+  std::vector<double> along;
+  for (int k = 1; k + 1 < n; ++k) {
+    bool ok = true;
+    for (int j = k - 1; j <= k + 1; ++j)
+      ok = ok && heel[j].allFinite() && toe[j].allFinite() && knee[j].allFinite() && ankle[j].allFinite();
+    if (!ok || heel[k].y() > lowest + kFlatFootBand_m || toe[k].y() > toe_lowest + kFlatFootBand_m) continue;
+    const double dt = f.t_s[k + 1] - f.t_s[k - 1];
+    if ((heel[k + 1] - heel[k - 1]).norm() / dt > kFlatFootSpeed_m_s ||
+        (toe[k + 1] - toe[k - 1]).norm() / dt > kFlatFootSpeed_m_s)
+      continue;
+    const Eigen::Vector2d axis = (ankle[k] - knee[k]).normalized();
+    along.push_back((heel[k] - knee[k]).dot(axis));
+  }
+  return along.empty() ? lowest : knee_to_sole_m - Median(along);
+}
+
 // Step 4, the recorded markers: the prosthetic heel and toe heights as imported at the output
-// times, and the heel marker's lowest (flat-foot) height after filtering.
+// times, and the heel marker's height above the sole (HeelMarkerAboveSole).
 void SetRecordedMarkers(const ProcessedTrial& t, double dt, SwingInputs& in) {
   const JointStates& js = t.states;
   const int n = js.NumFrames();
@@ -513,11 +557,7 @@ void SetRecordedMarkers(const ProcessedTrial& t, double dt, SwingInputs& in) {
       in.recorded_toe_y_m.push_back(sample(raw.points[toe_role], tt));
       in.recorded_toe_x_m.push_back(sample(raw.points[toe_role], tt, 0));
     }
-  const SagittalTrial& f = t.filtered;
-  if (f.has_point[heel_role] && static_cast<int>(f.points[heel_role].size()) == n) {
-    for (const auto& p : f.points[heel_role])
-      if (p.allFinite() && !(p.y() >= in.heel_marker_flat_height_m)) in.heel_marker_flat_height_m = p.y();
-  }
+  in.heel_marker_flat_height_m = HeelMarkerAboveSole(t, in.prosthetic_knee_to_sole_m);
 }
 
 // Step 5, the intact knee for echo: the stance side's latest toe-off and heel contact before this
@@ -607,8 +647,9 @@ SwingInputs PrepareSwing(const ProcessedTrial& t, int swing_index, const Prepare
   }
   // 2. Body and prosthesis.
   in.body = MakeSubjectBody(t);
-  in.intact_knee_to_sole_m = IntactKneeToSole(t);
-  in.prosthesis = ResolveProsthesis(opt.prosthesis, in.body, in.intact_knee_to_sole_m);
+  in.prosthetic_knee_to_sole_m = KneeToSole(t, t.filtered.prosthetic_side);
+  in.intact_knee_to_sole_m = KneeToSole(t, Other(t.filtered.prosthetic_side));
+  in.prosthesis = ResolveProsthesis(opt.prosthesis, in.body, in.prosthetic_knee_to_sole_m, in.intact_knee_to_sole_m);
   // 3. Stance chain and the model's q1, q2.
   in.chain = FitStanceChain(t, in.first_frame, in.last_frame, opt.stance);
   SetModelAngles(t, sp, opt.stance, what, in);

@@ -120,7 +120,8 @@ struct ResolvedProsthesis {
   ProsthesisParams base;   // link 3 before the added masses
   std::vector<AddedMass> added_masses;
   FootGeometry foot;
-  std::string length_source;  // "set", "intact side" (knee-ankle + ankle height of the stance leg), "stature"
+  std::string length_source;  // "set", "prosthetic side" (knee-ankle + ankle height of the swinging leg as
+                              // recorded), "intact side" (the same of the stance leg), "stature"
   void Validate() const;      // link3.Validate(), foot.Validate(), foot fits under the shank, masses on the shank
 };
 
@@ -132,14 +133,17 @@ ProsthesisParams ResolveLink3(const ProsthesisSettings& s, double length_m);
 // mass of them all, I3 about it (each point mass has no inertia of its own).
 ProsthesisParams WithAddedMasses(const ProsthesisParams& link3, const std::vector<AddedMass>& masses);
 
-// Defaults for this subject: l3 = the intact side's knee axis to sole when the trial measures it
-// (a prosthetist sets the length to the intact side), else Table I's 0.501 m scaled with stature;
+// Defaults for this subject: l3 = the prosthetic side's knee axis to sole as recorded when the
+// trial measures it (the leg the model replaces: on an amputee's recording the prosthesis itself),
+// else the intact side's (a prosthetist sets the length to the intact side), else Table I's 0.501 m
+// scaled with stature (physics/README.md: the other leg's length put 5.7 cm of marker
+// asymmetry into the model on another lab's recording);
 // lg3 and I3 keep Table I's proportions (lg3 = 0.848 l3, I3 = 0.0238 (l3 / 0.501)^2 kg m^2), m3 =
 // 1 kg; the foot from de Leva: length of the foot, height of the ankle, width across the
 // metatarsal heads, the shank axis (malleolus) 23 % of the foot length in front of the heel.
-// intact_knee_to_sole_m: NaN when not measured.
+// prosthetic_knee_to_sole_m, intact_knee_to_sole_m: NaN when not measured.
 ResolvedProsthesis ResolveProsthesis(const ProsthesisSettings& s, const SubjectBody& body,
-                                     double intact_knee_to_sole_m);
+                                     double prosthetic_knee_to_sole_m, double intact_knee_to_sole_m);
 
 // ---- Stance chain -----------------------------------------------------------------------------
 
@@ -198,8 +202,9 @@ struct SwingInputs : SwingWindow {
   std::vector<double> out_t_s;  // output times: toe-off, every frame inside the swing (100 Hz), heel contact
 
   SubjectBody body;
-  double intact_knee_to_sole_m = kNaN;  // the stance leg's knee-ankle length + ankle height (NaN: not measured)
-  ResolvedProsthesis prosthesis;        // resolved from PrepareOptions::prosthesis
+  double prosthetic_knee_to_sole_m = kNaN;  // the swinging leg's knee-ankle length + ankle height (NaN: not measured)
+  double intact_knee_to_sole_m = kNaN;      // the stance leg's knee-ankle length + ankle height (NaN: not measured)
+  ResolvedProsthesis prosthesis;            // resolved from PrepareOptions::prosthesis
 
   // Sensed intact joints and recorded knee (pipeline states), for the controllers and references.
   QuinticHermite q1, q2, q3_ref;
@@ -211,7 +216,8 @@ struct SwingInputs : SwingWindow {
   QuinticHermite model_q1, model_q2;
 
   // Recorded prosthetic-side heel and toe markers at out_t_s (empty without markers), and the heel
-  // marker's height on a flat foot (its lowest point over the trial), in m.
+  // marker's height above the sole along the shank axis, measured on the trial's flat-foot frames
+  // (swing_inputs.cpp, HeelMarkerAboveSole; the model's heel marker sits there on link 3), in m.
   std::vector<double> recorded_heel_y_m, recorded_toe_y_m;
   // Their forward positions at out_t_s, in the trial's x, which is the model's: the rocker chain
   // puts the hip at its recorded forward position (the naive ankle pin misplaces it by centimetres,

@@ -47,7 +47,8 @@ file(GLOB KNEESIM_PHYSICS_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_
 if(KNEESIM_PHYSICS_TEST_SOURCES)
   add_executable(physics_tests ${KNEESIM_PHYSICS_TEST_SOURCES})
   target_link_libraries(physics_tests PRIVATE kneesim_physics GTest::gtest GTest::gtest_main)
-  target_compile_definitions(physics_tests PRIVATE KNEESIM_GAIT_DIR="${KNEESIM_GAIT_DIR}")
+  target_compile_definitions(physics_tests PRIVATE KNEESIM_GAIT_DIR="${KNEESIM_GAIT_DIR}"
+    KNEESIM_C3D_SAMPLES_DIR="${KNEESIM_C3D_SAMPLES_DIR}")
   kneesim_discover_tests(physics_tests 900)
 endif()
 
