@@ -18,9 +18,11 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <thread>
 #include <vector>
 
 namespace kneesim::testing {
@@ -459,7 +461,15 @@ TEST(ServerHardening, SlowAndIdleConnectionsDoNotDelayHealth) {
   std::sort(ms.begin(), ms.end());
   EXPECT_LT(ms[ms.size() / 2], 100.0) << "median of " << ms.size();
   EXPECT_LT(ms.back(), 1000.0);
-  const json h = Json(s.Client()->Get("/api/health"));
+  // The 128 wait in the parker, holding no thread: busy is this request only. The last timed
+  // client's connection may still be closing on its thread (seen once under the sanitizer build:
+  // busy 2), so health is asked again until it has gone, for at most 5 s.
+  json h;
+  for (int i = 0; i < 100; ++i) {
+    h = Json(s.Client()->Get("/api/health"));
+    if (h["connections"]["busy"].get<int>() == 1) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
   EXPECT_GE(h["connections"]["open"].get<int>(), 128) << h.dump();
   EXPECT_EQ(h["connections"]["busy"].get<int>(), 1) << h.dump();  // this request only
   // A simulation too, while they are all open.
