@@ -335,6 +335,11 @@ function refreshTrialChoices() {
   showTrialInfo();
 }
 
+// Text from the server put into HTML.
+function escapeHtml(s) {
+  return String(s).replace(/[&<>"]/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;' })[c]);
+}
+
 function eventSource(t) {
   const s = new Set((t.events || []).map((e) => e.source));
   return [...s].join(', ');
@@ -1120,6 +1125,8 @@ async function uploadFiles(files) {
     status.textContent = `uploading ${f.name} (${fmt(f.size / 1024, 3)} KiB)…`;
     const fd = new FormData();
     fd.append('file', f, f.name);
+    // The server's own setting (serve --calibrate-events) applies when the field is left out.
+    if ($('#upload-calibrate').checked) fd.append('calibrate_events', 'true');
     try {
       const r = await fetch('/api/datasets', { method: 'POST', body: fd });
       const j = await r.json().catch(() => null);
@@ -1138,7 +1145,10 @@ async function uploadFiles(files) {
   status.innerHTML = done.map((d) => {
     if (d.trial) {
       const t = d.trial;
-      return `${t.id}: ${(t.swings || []).length} swings, events ${eventSource(t) || '—'}${d.existing ? ' (<b>already uploaded</b>: same content, same trial)' : ''}`;
+      // The calibration's shifts are the trial's warnings that say so (worded as the CLI prints them).
+      const shifts = (t.warnings || []).filter((w) => / shifted by /.test(w));
+      const cal = shifts.length ? `<br>events shifted onto the plates: ${shifts.map((w) => escapeHtml(w.replace(/^[^:]*: /, ''))).join('; ')}` : '';
+      return `${t.id}: ${(t.swings || []).length} swings, events ${eventSource(t) || '—'}${d.existing ? ' (<b>already uploaded</b>: same content, same trial)' : ''}${cal}`;
     }
     return d.message || JSON.stringify(d);
   }).join('<br>');

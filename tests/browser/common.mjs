@@ -339,6 +339,27 @@ async function pageChecks(d, url, { check, shots, name }) {
     await d.waitFor(() => window.kneesim.lastUpload, null, 60000);
     const again = await d.evaluate(() => ({ last: window.kneesim.lastUpload, status: document.querySelector('#upload-status').innerText }));
     check('upload: the same file again is recognised', again.last.existing === true && again.last.trial.id === '2014001_C4_05', again.status);
+    // Another walk with its plates, the events calibrated on them (the box sends calibrate_events):
+    // the shifts are listed under the upload, as the CLI warns them.
+    const c3d2 = path.join(gaitDir, 'schreiber-moissenet-2019', '2014001', '2014001_C5_01.c3d');
+    if (existsSync(c3d2)) {
+      await d.click('#upload-calibrate');
+      await d.evaluate(() => { window.kneesim.lastUpload = null; });
+      n = await runCount();
+      await d.setFiles('#upload-file', [c3d2]);
+      await d.waitFor(() => window.kneesim.lastUpload || window.kneesim.uploadError, null, 120000);
+      await runDone(n).catch(() => {});
+      const cal = await d.evaluate(() => ({ last: window.kneesim.lastUpload, err: window.kneesim.uploadError || null,
+                                           status: document.querySelector('#upload-status').innerText }));
+      check('upload: calibrate_events sent with the box ticked', cal.last && cal.last.options && cal.last.options.calibrate_events === true,
+        cal.err || JSON.stringify(cal.last && cal.last.options));
+      check('upload: the calibration\'s shifts listed under the upload', /events shifted onto the plates: .*shifted by [+-]\d/.test(cal.status), cal.status);
+      // The panel unrolled for this shot (it scrolls on its own), so that the import box shows.
+      await d.evaluate(() => { document.querySelector('aside').style.maxHeight = 'none'; });
+      await shot('5-upload-calibrated');
+      await d.evaluate(() => { document.querySelector('aside').style.maxHeight = ''; });
+      await d.click('#upload-calibrate');
+    }
   } else {
     console.log(`skip upload: no ${c3d}`);
   }
