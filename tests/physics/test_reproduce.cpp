@@ -3,6 +3,7 @@
 // (physics/README.md, "Gains"), the gain study and the outputs' units.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -12,6 +13,7 @@
 #include "physics/reproduce.h"
 #include "physics/run_io.h"
 #include "physics/sim_params.h"
+#include "physics/simulate.h"
 
 namespace kneesim {
 namespace {
@@ -125,6 +127,37 @@ TEST_F(Section4, TerminationHeelClear) {
               clear, n, lowest, ext, n);
   ASSERT_GT(n, 0);
   EXPECT_EQ(clear, n) << "heel clear in " << clear << " of " << n << " termination runs; lowest " << lowest << " m";
+}
+
+// Why termination is not extended in every run (7 of 18 under Eq. (16)): the servo follows q3d, and
+// in those runs q3d itself never reaches extension (the map's extrapolation to the synthesized
+// stopping step of S2_t3, S4 and S6: max q3d 5.87-6.08 rad measured), while in the extended ones it
+// passes 2 pi (6.33-6.60 rad; 6.24 once) and the knee extends (locked in 9 of the 11). The bound is the extension
+// tolerance itself (0.15 rad), with 0.01 rad more for the not-extended side (the servo ends within 0.05 rad of q3d
+// there, on either side).
+TEST_F(Section4, TerminationNotExtendedOnlyWhereTheDesiredKneeIsNot) {
+  int n = 0, ext = 0;
+  for (const ProcessedTrial& t : lib_->trials) {
+    if (t.trial.condition != Condition::kTermination) continue;
+    SimulateRequest req;
+    req.trial_id = t.trial.id;
+    req.engine = Engine::kClosedForm;
+    const SimulateResult res = RunSimulate(*lib_, req);
+    ASSERT_FALSE(res.runs.empty()) << t.trial.id;
+    const SwingRun& r = res.runs.back();  // the stopping step
+    ASSERT_TRUE(r.ok()) << t.trial.id << ": " << r.message;
+    double q3d_max = -1e9;
+    for (double q : r.series.q3d_rad)
+      if (std::isfinite(q)) q3d_max = std::max(q3d_max, q);
+    const bool extended = RunExtended(r.summary);
+    ++n, ext += extended;
+    std::printf("%s: knee at heel contact %.3f rad, max q3d %.3f rad%s\n", t.trial.id.c_str(),
+                r.summary.knee_angle_at_heel_contact_rad, q3d_max, extended ? "" : " (not extended)");
+    if (extended) EXPECT_GE(q3d_max, 2 * M_PI - kExtendedTolerance_rad) << t.trial.id;
+    else EXPECT_LT(q3d_max, 2 * M_PI - kExtendedTolerance_rad + 0.01) << t.trial.id << ": the servo, not the map";
+  }
+  ASSERT_EQ(n, 18);
+  std::printf("termination extended in %d of %d\n", ext, n);
 }
 
 // Condition 3 with Eq. (16): the knee is not extended at heel contact, the foot strikes the floor
