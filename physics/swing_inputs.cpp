@@ -498,6 +498,14 @@ void SetModelAngles(const ProcessedTrial& t, const SwingSpan& sp, StanceModel st
 // knee axis to sole. The lowest height of the marker over the trial, which it was before, is
 // pressed down at heel strike (the heel pad loaded, up to 1 cm below its flat-foot height on
 // ../shared/gait) and is the fallback when no frame qualifies or that side's length is not measured.
+// The lowest height (y) of a marker over the trial; NaN when it is never seen.
+double LowestHeight(const std::vector<Eigen::Vector2d>& points) {
+  double lowest = kNaN;
+  for (const auto& p : points)
+    if (p.allFinite() && !(p.y() >= lowest)) lowest = p.y();
+  return lowest;
+}
+
 double HeelMarkerAboveSole(const ProcessedTrial& t, double knee_to_sole_m) {
   constexpr double kFlatFootBand_m = 0.02;     // both markers this close to their lowest heights
   constexpr double kFlatFootSpeed_m_s = 0.10;  // and both this slow (walking: 1-1.5 m/s)
@@ -506,16 +514,15 @@ double HeelMarkerAboveSole(const ProcessedTrial& t, double knee_to_sole_m) {
   const Side ps = f.prosthetic_side;
   if (!HasPoint(f, n, ps, PointRole::kRightHeel)) return kNaN;
   const auto& heel = f.P(RoleOf(ps, PointRole::kRightHeel));
-  double lowest = kNaN;
-  for (const auto& p : heel)
-    if (p.allFinite() && !(p.y() >= lowest)) lowest = p.y();
-  if (!(std::isfinite(knee_to_sole_m) && HasPoint(f, n, ps, PointRole::kRightToe) && n >= 3)) return lowest;
+  const double lowest = LowestHeight(heel);
+  // (A finite knee_to_sole_m comes from this side's knee and ankle markers: KneeToSole.)
+  if (!(std::isfinite(knee_to_sole_m) && HasPoint(f, n, ps, PointRole::kRightToe) &&
+        HasPoint(f, n, ps, PointRole::kRightKnee) && HasPoint(f, n, ps, PointRole::kRightAnkle) && n >= 3))
+    return lowest;
   const auto& toe = f.P(RoleOf(ps, PointRole::kRightToe));
   const auto& knee = f.P(RoleOf(ps, PointRole::kRightKnee));
   const auto& ankle = f.P(RoleOf(ps, PointRole::kRightAnkle));
-  double toe_lowest = kNaN;
-  for (const auto& p : toe)
-    if (p.allFinite() && !(p.y() >= toe_lowest)) toe_lowest = p.y();
+  const double toe_lowest = LowestHeight(toe);
   std::vector<double> along;
   for (int k = 1; k + 1 < n; ++k) {
     bool ok = true;
